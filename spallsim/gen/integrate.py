@@ -1,0 +1,332 @@
+"""Adaptive Dormand-Prince 5(4) integration of many bearings at once, with dense output and events.
+
+Why this design: the contacts make the system stiff (ball modes at 30-70 kHz), but they change only
+while a ball passes the defect. A fixed step must be small everywhere; an embedded pair takes
+small steps only around entry, impacts and exit, and stability-limited larger ones between.
+Each lane of a group keeps its *own* time and step size, so one lane's impact does not slow the
+others, while the arithmetic of all lanes still runs side by side in SIMD registers. Samples on a
+uniform fine grid come from the method's 4th-order continuous extension (Hairer, Norsett & Wanner,
+"Solving ODEs I", sec. II.6), never from the internal steps.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from spallsim.gen.equations import (
+    C_R, D_EN, D_EX, D_IN, D_SURF, EN_C, EN_S, IM_R, JIT, K_R, N_DIAG, OUTSIDE, X_EN, X_EX, rhs,
+)
+
+# The driver checks for NaN and inf, so it must not be compiled with fastmath's no-NaN assumption.
+DRIVER_JIT = dict(fastmath={"contract", "arcp", "nsz", "reassoc"}, error_model="numpy", cache=True)
+LANES = 8  # doubles per AVX-512 register; groups are padded to this many bearings
+
+# Dormand-Prince 5(4) tableau: row s gives stage s+1 from K[0..5]; the last row is the 5th-order
+# solution, ERR the difference of the two embedded solutions (per K[0..6]).
+TAB = np.array([
+    [1 / 5, 0, 0, 0, 0, 0],
+    [3 / 40, 9 / 40, 0, 0, 0, 0],
+    [44 / 45, -56 / 15, 32 / 9, 0, 0, 0],
+    [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0, 0],
+    [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656, 0],
+    [35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84],
+])
+ERR = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
+DD1, DD3, DD4 = -12715105075 / 11282082432, 87487479700 / 32700410799, -10690763975 / 1880347072
+DD5, DD6, DD7 = 701980252875 / 199316789632, -1453857185 / 822651844, 69997945 / 29380423
+
+# Event record columns.
+EV_BALL, EV_ENTRY, EV_LIFTOFF, EV_BOTTOM, EV_EXIT_IMPACT, EV_EXIT = 0, 1, 2, 3, 4, 5
+N_EV = 6
+# Per-lane statistics.
+ST_ACCEPTED, ST_REJECTED, ST_FAILED, ST_FAIL_T = 0, 1, 2, 3
+N_STAT = 4
+
+SLOT_MARGIN_RAD = 0.02  # a ball this close before the entry edge already gets edge contacts
+H_MIN = 1e-11
+
+
+@nb.njit(**JIT)
+def choose_slots(Y, P, ANG, slot):
+    """Balls that may be inside the defect's span during the next step (see :func:`rhs`).
+
+    The first slot is the ball that entered most recently (or is within SLOT_MARGIN_RAD of
+    entering); the others follow it into the defect, one ball spacing apart.
+    """
+    nv = (Y.shape[0] - 2) // 2
+    nball = nv - 3
+    two_pi = 2.0 * math.pi
+    for l in range(Y.shape[1]):
+        theta = math.atan2(Y[2 * nv + 1, l], Y[2 * nv, l])
+        phi_en = math.atan2(P[EN_S, l], P[EN_C, l])
+        best = 0
+        best_rel = 1e9
+        for j in range(nball):
+            rel = (theta + ANG[j, l] - phi_en + SLOT_MARGIN_RAD) % two_pi
+            if rel < best_rel:
+                best_rel = rel
+                best = j
+        for k in range(slot.shape[0]):
+            slot[k, l] = (best + k) % nball
+
+
+@nb.njit(**JIT)
+def advance_slots(Y, P, CA, SA, slot):
+    """Move the slots on by one ball when the next ball comes within SLOT_MARGIN_RAD of the entry.
+
+    Cheap form of :func:`choose_slots` for consecutive steps: one ball's direction per lane.
+    """
+    nball = CA.shape[0]
+    ic = Y.shape[0] - 2
+    sin_margin = math.sin(SLOT_MARGIN_RAD)
+    for l in range(Y.shape[1]):
+        j = (slot[0, l] - 1) % nball
+        c = Y[ic, l] * CA[j, l] - Y[ic + 1, l] * SA[j, l]
+        s = Y[ic + 1, l] * CA[j, l] + Y[ic, l] * SA[j, l]
+        if P[EN_C, l] * s - P[EN_S, l] * c > -sin_margin and P[EN_C, l] * c + P[EN_S, l] * s > 0.0:
+            for k in range(slot.shape[0]):
+                slot[k, l] = (j + k) % nball
+
+
+@nb.njit(**JIT)
+def _stage(Y, K, s, h, out):
+    """out = Y + h sum_k TAB[s, k] K[k]: the input of stage s + 2 (or the new solution, s = 5)."""
+    a0, a1, a2, a3, a4, a5 = TAB[s, 0], TAB[s, 1], TAB[s, 2], TAB[s, 3], TAB[s, 4], TAB[s, 5]
+    for r in range(Y.shape[0]):
+        for l in range(Y.shape[1]):
+            out[r, l] = Y[r, l] + h[l] * (a0 * K[0, r, l] + a1 * K[1, r, l] + a2 * K[2, r, l]
+                                          + a3 * K[3, r, l] + a4 * K[4, r, l] + a5 * K[5, r, l])
+
+
+@nb.njit(**JIT)
+def _error_norm(K, h, inv_scale, err):
+    """RMS over states of the embedded error estimate, in units of the allowed error, per lane."""
+    ns, L = inv_scale.shape
+    for l in range(L):
+        err[l] = 0.0
+    for r in range(ns):
+        for l in range(L):
+            e = h[l] * inv_scale[r, l] * (ERR[0] * K[0, r, l] + ERR[2] * K[2, r, l] + ERR[3] * K[3, r, l]
+                                          + ERR[4] * K[4, r, l] + ERR[5] * K[5, r, l] + ERR[6] * K[6, r, l])
+            err[l] += e * e
+    for l in range(L):
+        err[l] = math.sqrt(err[l] / ns)
+
+
+@nb.njit(cache=True)
+def _crossing(t_old, h, v0, v1):
+    """Time in [t_old, t_old + h] where a linear interpolant of v0 -> v1 crosses zero."""
+    if v1 == v0:
+        return t_old + h
+    return t_old + h * min(max(-v0 / (v1 - v0), 0.0), 1.0)
+
+
+@nb.njit(cache=True)
+def _track_events(l, t_old, h, slot, diag, prev, open_rec, ev, n_ev):
+    """Update ball-pass records of lane l after an accepted step (MODEL.md "Numerics")."""
+    for k in range(slot.shape[0]):
+        j = slot[k, l]
+        p_xen, p_xex = prev[j, X_EN, l], prev[j, X_EX, l]
+        c_xen, c_xex = diag[k, X_EN, l], diag[k, X_EX, l]
+        was_in = p_xen > 0.0 and p_xex > 0.0
+        now_in = c_xen > 0.0 and c_xex > 0.0
+        t_from = t_old
+        entered = now_in and not was_in and p_xen <= 0.0
+        if entered and n_ev[l] < ev.shape[1]:
+            rec = n_ev[l]
+            n_ev[l] += 1
+            ev[l, rec, EV_BALL] = j
+            t_from = _crossing(t_old, h, p_xen, c_xen)
+            ev[l, rec, EV_ENTRY] = t_from
+            open_rec[j, l] = rec
+        rec = open_rec[j, l]
+        if rec >= 0:
+            for col, row in ((EV_BOTTOM, D_SURF), (EV_EXIT_IMPACT, D_EX)):
+                if math.isnan(ev[l, rec, col]) and diag[k, row, l] > 0.0 and now_in:
+                    v0 = prev[j, row, l]
+                    ev[l, rec, col] = t_from if (entered or v0 == OUTSIDE) else max(
+                        t_from, _crossing(t_old, h, v0, diag[k, row, l]))
+            if math.isnan(ev[l, rec, EV_LIFTOFF]):
+                m0 = max(max(prev[j, D_IN, l], prev[j, D_SURF, l]), max(prev[j, D_EN, l], prev[j, D_EX, l]))
+                m1 = max(max(diag[k, D_IN, l], diag[k, D_SURF, l]), max(diag[k, D_EN, l], diag[k, D_EX, l]))
+                if m1 <= 0.0 and (m0 > 0.0 or entered):
+                    ev[l, rec, EV_LIFTOFF] = t_from if entered else _crossing(t_old, h, m0, m1)
+            if was_in and not now_in:
+                ev[l, rec, EV_EXIT] = _crossing(t_old, h, p_xex, c_xex)
+                open_rec[j, l] = -1
+        for r in range(N_DIAG):
+            prev[j, r, l] = diag[k, r, l]
+
+
+@nb.njit(**DRIVER_JIT)
+def integrate_group(P, CA, SA, ANG, Y0, inv_scale, t0, t_end, h_max, grid_dt, n_slot,
+                    dense_rows, out, trace, ev, n_ev, stats):
+    """Integrate one group of L bearings from t0 to t_end.
+
+    Parameters
+    ----------
+    P, CA, SA : ndarray
+        Parameters and ball-angle cosines/sines, see :func:`spallsim.gen.equations.rhs`.
+    ANG : ndarray, shape (nb, L)
+        Ball angles ahead of the cage reference [rad].
+    Y0 : ndarray, shape (n_states, L)
+        Initial states at t0.
+    inv_scale : ndarray, shape (n_states, L)
+        Inverse of the absolute error allowed per state component and step [1/state units].
+    t0, t_end, h_max, grid_dt : float
+        Start and end [s], largest step [s], spacing of the output grid that starts at t0 [s].
+    n_slot : int
+        Defect-slot balls per lane.
+    dense_rows : ndarray of int64
+        State rows sampled on the grid, a negative entry -1 - r meaning the time derivative of row
+        r. The first four must be z, z', x_in'', y_in'' (rows 2, nv + 2, -1 - nv, -2 - nv).
+    out : ndarray of float32, shape (L, 3, n_grid)
+        Channels y_r'', x_in'', y_in'' [m/s^2] at t0 + k grid_dt.
+    trace : ndarray, shape (L, len(dense_rows) - 4, n_grid)
+        The remaining dense rows (an empty second axis for none).
+    ev, n_ev : ndarray
+        Ball-pass records (L, max_events, N_EV), NaN where an event did not occur, and their count.
+    stats : ndarray, shape (L, N_STAT)
+        Accepted and rejected steps; failure flag and time of a numerical blow-up.
+    """
+    ns, L = Y0.shape
+    nv = (ns - 2) // 2
+    nball = nv - 3
+    n_grid = out.shape[2]
+    Y = Y0.copy()
+    Yt = np.empty_like(Y)
+    K = np.zeros((7, ns, L))  # zeros: a stage multiplies later K by 0, and 0 * NaN garbage is NaN
+    slot = np.zeros((n_slot, L), dtype=np.int64)
+    diag = np.empty((n_slot, N_DIAG, L))
+    prev = np.full((nball, N_DIAG, L), OUTSIDE)
+    for j in range(nball):
+        for l in range(L):
+            prev[j, X_EN, l] = -1.0
+    open_rec = np.full((nball, L), -1, dtype=np.int64)
+    t = np.full(L, t0)
+    h = np.full(L, min(1e-6, h_max))
+    hs = np.empty(L)
+    err = np.empty(L)
+    gi = np.zeros(L, dtype=np.int64)
+    active = np.ones(L, dtype=np.bool_)
+    rejected = np.zeros(L, dtype=np.bool_)
+    rc = np.empty((dense_rows.shape[0], 5))
+    val = np.empty(dense_rows.shape[0])
+
+    choose_slots(Y, P, ANG, slot)
+    rhs(Y, P, CA, SA, slot, K[0], diag)
+    for l in range(L):
+        for k in range(n_slot):
+            j = slot[k, l]
+            for r in range(N_DIAG):
+                prev[j, r, l] = diag[k, r, l]
+            if diag[k, X_EN, l] > 0.0 and diag[k, X_EX, l] > 0.0 and n_ev[l] < ev.shape[1]:
+                open_rec[j, l] = n_ev[l]  # a pass already under way at t0: entry unknown
+                ev[l, n_ev[l], EV_BALL] = j
+                n_ev[l] += 1
+
+    while True:
+        n_active = 0
+        for l in range(L):
+            if active[l] and t[l] >= t_end:
+                active[l] = False
+            hs[l] = min(h[l], t_end - t[l]) if active[l] else 0.0
+            n_active += active[l]
+        if n_active == 0:
+            break
+        advance_slots(Y, P, CA, SA, slot)
+        for s in range(5):
+            _stage(Y, K, s, hs, Yt)
+            rhs(Yt, P, CA, SA, slot, K[s + 1], diag)
+        _stage(Y, K, 5, hs, Yt)  # Yt is now the 5th-order solution; K[6] its derivative (FSAL)
+        rhs(Yt, P, CA, SA, slot, K[6], diag)
+        _error_norm(K, hs, inv_scale, err)
+        for l in range(L):
+            if not active[l]:
+                continue
+            e = err[l]
+            if e <= 1.0:
+                _dense_output(l, t[l], hs[l], t0, grid_dt, n_grid, gi, Y, Yt, K, P, dense_rows, rc, val, out, trace)
+                _track_events(l, t[l], hs[l], slot, diag, prev, open_rec, ev, n_ev)
+                t[l] += hs[l]
+                for r in range(ns):
+                    Y[r, l] = Yt[r, l]
+                    K[0, r, l] = K[6, r, l]
+                fac = min(5.0, max(0.2, 0.9 * (e + 1e-10) ** -0.2))
+                if rejected[l]:
+                    fac = min(fac, 1.0)
+                rejected[l] = False
+                stats[l, ST_ACCEPTED] += 1
+            else:
+                fac = max(0.2, 0.9 * e**-0.2) if math.isfinite(e) else 0.1
+                rejected[l] = True
+                stats[l, ST_REJECTED] += 1
+            h[l] = min(hs[l] * fac, h_max) if hs[l] > 0.0 else h[l]
+            if h[l] < H_MIN:
+                stats[l, ST_FAILED] = 1.0
+                stats[l, ST_FAIL_T] = t[l]
+                active[l] = False
+
+
+@nb.njit(**JIT)
+def _dense_output(l, t_old, h, t0, grid_dt, n_grid, gi, Y, Yn, K, P, dense_rows, rc, val, out, trace):
+    """Write grid samples in (t_old, t_old + h] of lane l from Dormand-Prince's continuous extension."""
+    t_new = t_old + h
+    first = True
+    while gi[l] < n_grid:
+        tg = t0 + gi[l] * grid_dt
+        if tg > t_new + 1e-6 * grid_dt:  # rounding must not drop the grid's last point
+            break
+        if first:
+            for i in range(dense_rows.shape[0]):
+                r = dense_rows[i]
+                r = r if r >= 0 else -1 - r
+                y0 = Y[r, l]
+                dy = Yn[r, l] - y0
+                rc[i, 0] = y0
+                rc[i, 1] = dy
+                rc[i, 2] = h * K[0, r, l] - dy
+                rc[i, 3] = dy - h * K[6, r, l] - rc[i, 2]
+                rc[i, 4] = h * (DD1 * K[0, r, l] + DD3 * K[2, r, l] + DD4 * K[3, r, l] + DD5 * K[4, r, l]
+                                + DD6 * K[5, r, l] + DD7 * K[6, r, l])
+            first = False
+        th = (tg - t_old) / h
+        for i in range(dense_rows.shape[0]):
+            a = rc[i, 3] + (1.0 - th) * rc[i, 4]
+            b = rc[i, 2] + th * a
+            c = rc[i, 1] + (1.0 - th) * b
+            if dense_rows[i] >= 0:
+                val[i] = rc[i, 0] + th * c
+            else:
+                dc = -b + (1.0 - th) * (a - th * rc[i, 4])  # d/dtheta of c
+                val[i] = (c + th * dc) / h
+        # channels: resonator acceleration y_r'' = -(k_r z + c_r z') / m_r, then x_in'', y_in''
+        out[l, 0, gi[l]] = -(P[K_R, l] * val[0] + P[C_R, l] * val[1]) * P[IM_R, l]
+        out[l, 1, gi[l]] = val[2]
+        out[l, 2, gi[l]] = val[3]
+        for i in range(trace.shape[1]):
+            trace[l, i, gi[l]] = val[4 + i]
+        gi[l] += 1
+
+
+@nb.njit(parallel=True, cache=True)
+def integrate_batch(P, CA, SA, ANG, Y0, inv_scale, t0, t_end, h_max, grid_dt, n_slot, dense_rows,
+                    out, trace, ev, n_ev, stats):
+    """Run :func:`integrate_group` over consecutive groups of LANES bearings on all cores.
+
+    Arrays are as in :func:`integrate_group` with the lane axis covering the whole batch (a
+    multiple of LANES); each bearing's result does not depend on its group or on the core count.
+    """
+    n = Y0.shape[1]
+    n_groups = n // LANES
+    for g in nb.prange(n_groups):
+        a = g * LANES
+        b = a + LANES
+        integrate_group(np.ascontiguousarray(P[:, a:b]), np.ascontiguousarray(CA[:, a:b]),
+                        np.ascontiguousarray(SA[:, a:b]), np.ascontiguousarray(ANG[:, a:b]),
+                        np.ascontiguousarray(Y0[:, a:b]), np.ascontiguousarray(inv_scale[:, a:b]),
+                        t0, t_end, h_max, grid_dt, n_slot, dense_rows,
+                        out[a:b], trace[a:b], ev[a:b], n_ev[a:b], stats[a:b])

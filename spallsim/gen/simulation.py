@@ -1,0 +1,412 @@
+"""Simulate bearings: assemble cases, solve the static equilibrium, integrate, anti-alias, label.
+
+The public entry points are :func:`simulate` (one bearing) and :func:`simulate_batch` (many, in one
+vectorised call); each case of a batch gives exactly what :func:`simulate` gives for it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numba as nb
+import numpy as np
+import pandas as pd
+from scipy import signal
+
+from spallsim._validate import check_positive, check_range
+from spallsim.gen import equations as eq
+from spallsim.gen.bearing import Bearing
+from spallsim.gen.integrate import (
+    EV_BALL, EV_ENTRY, EV_EXIT, EV_EXIT_IMPACT, EV_LIFTOFF, EV_BOTTOM, LANES, N_EV, N_STAT,
+    SLOT_MARGIN_RAD, ST_ACCEPTED, ST_FAIL_T, ST_FAILED, ST_REJECTED, choose_slots, integrate_batch,
+)
+from spallsim.gen.parameters import Dynamics, Operating, OuterRaceDefect
+
+#: Default local error tolerance, relative to each state's physical scale (see ``_error_scale``).
+#: Chosen by the convergence study in tests/test_convergence.py: relative L2 error of the 48 kHz
+#: acceleration below 1e-3 on the standard case.
+DEFAULT_TOL = 1e-6
+H_MAX_S = 20e-6  # stability caps the step near 8 us anyway; this bounds the dense-output span
+PRE_ROLL_S = 3e-3  # settling after the static start, and the anti-alias filter's lead-in
+INTERNAL_RATE_HZ = 200e3  # dense-output grid, anti-aliased and decimated to fs_hz
+EVENT_COLUMNS = ["ball", "t_entry", "t_liftoff", "t_bottom", "t_exit_impact", "t_exit"]
+_EV_COLS = [EV_BALL, EV_ENTRY, EV_LIFTOFF, EV_BOTTOM, EV_EXIT_IMPACT, EV_EXIT]
+
+
+@dataclass(frozen=True)
+class Case:
+    """One bearing to simulate.
+
+    Parameters
+    ----------
+    bearing : Bearing
+    defect : OuterRaceDefect or None
+        None simulates a healthy bearing.
+    operating : Operating
+    dynamics : Dynamics, optional
+        Defaults to the ``"paper"`` preset.
+    ball0_angle_deg : float, optional
+        Angle of ball 0 from the load-zone centre at t = 0 [deg]. By default ball 0 starts half a
+        ball spacing before the defect centre, so that the window opens between two passes.
+    """
+
+    bearing: Bearing
+    defect: OuterRaceDefect | None
+    operating: Operating
+    dynamics: Dynamics = field(default_factory=Dynamics)
+    ball0_angle_deg: float | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.bearing, Bearing):
+            raise ValueError(f"bearing={self.bearing!r} must be a spallsim.gen.Bearing")
+        if not isinstance(self.operating, Operating):
+            raise ValueError(f"operating={self.operating!r} must be a spallsim.gen.Operating")
+        if self.defect is not None:
+            self.defect.check_fits(self.bearing)
+        if self.ball0_angle_deg is not None:
+            check_range("ball0_angle_deg", self.ball0_angle_deg, -360.0, 360.0, low_open=False, high_open=False)
+
+    def describe(self) -> str:
+        d = self.defect
+        dtxt = "healthy" if d is None else f"outer race {d.length_mm:g} x {d.depth_mm:g} mm at {d.angle_deg:g} deg"
+        return (f"bearing={self.bearing.name} ({self.bearing.n_balls} balls), {dtxt}, "
+                f"rpm={self.operating.rpm:g}, load_n={self.operating.load_n:g}")
+
+
+@dataclass
+class SimulationResult:
+    """What one simulated window holds.
+
+    Attributes
+    ----------
+    t : ndarray
+        Sample times [s], ``n / fs_hz``.
+    acceleration : ndarray
+        The resonator's acceleration y_r'' [m/s^2], anti-aliased and sampled at ``fs_hz``
+        (MODEL.md: the default sensor signal).
+    inner_race_acceleration_x, inner_race_acceleration_y : ndarray
+        x_in'', y_in'' [m/s^2] at ``fs_hz``.
+    events : pandas.DataFrame
+        One row per ball pass over the defect that overlaps the window, columns ``ball, t_entry,
+        t_liftoff, t_bottom, t_exit_impact, t_exit`` [s from the window's start], NaN where an event
+        does not occur (or falls outside the simulated interval).
+    fs_hz : float
+    case : Case
+    traces : dict or None
+        With ``traces=True``: on the internal grid ``t`` [s], ``rho_m`` (ball centre radius,
+        shape (N_b, n)), ``x_in_m``, ``y_in_m``, and the Hertz contact forces [N] ``q_inner``,
+        ``q_surface`` (raceway or defect bottom), ``q_entry_edge``, ``q_exit_edge``.
+    stats : dict
+        Accepted and rejected steps, mean step [s].
+    """
+
+    t: np.ndarray
+    acceleration: np.ndarray
+    inner_race_acceleration_x: np.ndarray
+    inner_race_acceleration_y: np.ndarray
+    events: pd.DataFrame
+    fs_hz: float
+    case: Case
+    traces: dict | None = None
+    stats: dict = field(default_factory=dict)
+
+
+def simulate(bearing, defect, operating, duration_s, fs_hz, *, dynamics=None, ball0_angle_deg=None,
+             traces=False, tol=DEFAULT_TOL) -> SimulationResult:
+    """Simulate one bearing (see :func:`simulate_batch` for the parameters)."""
+    case = Case(bearing, defect, operating, dynamics or Dynamics(), ball0_angle_deg)
+    return simulate_batch([case], duration_s, fs_hz, traces=traces, tol=tol)[0]
+
+
+def simulate_batch(cases, duration_s, fs_hz, *, traces=False, tol=DEFAULT_TOL) -> list[SimulationResult]:
+    """Simulate many bearings in one vectorised, multi-core call.
+
+    Parameters
+    ----------
+    cases : sequence of Case
+    duration_s : float
+        Window length [s].
+    fs_hz : float
+        Output sampling rate [Hz]; the internal dense grid runs at an integer multiple of it, at
+        least INTERNAL_RATE_HZ, and is anti-alias filtered (FIR, flat to 0.40 fs, stop from 0.50 fs).
+    traces : bool
+        Also return ball positions and contact forces on the internal grid.
+    tol : float
+        Local error tolerance relative to each state's physical scale.
+
+    Returns
+    -------
+    list of SimulationResult
+        In the order of ``cases``; each equal to :func:`simulate` of that case.
+
+    Notes
+    -----
+    Each case starts from its static equilibrium (solved exactly, all contacts and the defect
+    included) PRE_ROLL_S before t = 0, so no start transient reaches the output.
+    """
+    cases = list(cases)
+    if not cases:
+        raise ValueError("cases is empty; give at least one Case")
+    duration_s = check_range("duration_s", duration_s, 0.0, 3600.0)
+    fs_hz = check_range("fs_hz", fs_hz, 1000.0, 10e6, low_open=False)
+    tol = check_range("tol", tol, 0.0, 1.0)
+    for c in cases:
+        if not isinstance(c, Case):
+            raise ValueError(f"cases must hold spallsim.gen.Case objects, got {c!r}")
+    results = [None] * len(cases)
+    by_balls: dict[int, list[int]] = {}
+    for i, c in enumerate(cases):
+        by_balls.setdefault(c.bearing.n_balls, []).append(i)
+    for idx in by_balls.values():
+        for i, r in zip(idx, _run_same_size([cases[i] for i in idx], duration_s, fs_hz, traces, tol)):
+            results[i] = r
+    return results
+
+
+def _case_columns(case: Case):
+    """Parameter column (SI) and ball angles of one case."""
+    b, d, op, dyn = case.bearing, case.defect, case.operating, case.dynamics
+    k_in, k_out = b.hertz_constants()
+    wn = 2 * math.pi * dyn.resonator_hz
+    p = np.zeros(eq.N_PAR)
+    p[eq.IM_IN], p[eq.K_S], p[eq.C_S] = 1 / dyn.inner_race_mass_kg, dyn.shaft_stiffness_n_m, dyn.shaft_damping_ns_m
+    p[eq.IM_R] = 1 / dyn.resonator_mass_kg
+    p[eq.K_R] = dyn.resonator_mass_kg * wn * wn
+    p[eq.C_R] = 2 * dyn.resonator_damping_ratio * dyn.resonator_mass_kg * wn
+    p[eq.IM_B], p[eq.C_ROL] = 1 / b.ball_mass_kg, dyn.ball_damping_ns_m
+    p[eq.K_IN], p[eq.K_OUT], p[eq.K_EDGE] = k_in, k_out, k_out
+    p[eq.R_B], p[eq.R_I], p[eq.R_O] = b.r_ball_m, b.r_inner_m, b.r_outer_m
+    p[eq.RHO_NOM] = b.r_outer_m - b.r_ball_m
+    p[eq.LOAD], p[eq.GRAV] = op.load_n, dyn.gravity_m_s2
+    p[eq.OMEGA] = b.cage_speed_rad_s(op.rpm)
+    centre = math.radians(-90.0 + (d.angle_deg if d else 0.0))
+    half = 0.5 * d.length_mm * 1e-3 / b.r_outer_m if d else 0.0
+    p[eq.DEPTH] = d.depth_mm * 1e-3 if d else 0.0
+    p[eq.EN_C], p[eq.EN_S] = math.cos(centre - half), math.sin(centre - half)
+    p[eq.EX_C], p[eq.EX_S] = math.cos(centre + half), math.sin(centre + half)
+    spacing = 2 * math.pi / b.n_balls
+    ball0 = (centre - 0.5 * spacing if case.ball0_angle_deg is None
+             else math.radians(-90.0 + case.ball0_angle_deg))
+    ang = spacing * np.arange(b.n_balls)
+    n_slot = int((2 * half + SLOT_MARGIN_RAD) // spacing) + 1
+    return p, ang, ball0, n_slot
+
+
+@nb.njit(cache=True)
+def _equilibrium(P, CA, SA, ANG, Y, n_slot):
+    """Static equilibrium of every lane, in place in Y (velocities zero, z = 0).
+
+    Balls: for a given inner-race position each ball's radial force is monotone in its own u_j,
+    so bisection finds it exactly. Inner race: Newton on (x_in, y_in) with a finite-difference
+    Jacobian, each residual evaluated with the balls in equilibrium.
+    """
+    ns, n = Y.shape
+    nv = (ns - 2) // 2
+    nball = nv - 3
+    dY = np.empty_like(Y)
+    diag = np.empty((n_slot, eq.N_DIAG, n))
+    slot = np.zeros((n_slot, n), dtype=np.int64)
+    choose_slots(Y, P, ANG, slot)
+    lo = np.empty((nball, n))
+    hi = np.empty((nball, n))
+    res = np.empty((2, n))
+    res_x = np.empty((2, n))
+    res_y = np.empty((2, n))
+
+    def balls_and_residual(out):
+        for j in range(nball):
+            for l in range(n):
+                lo[j, l] = -2e-3
+                hi[j, l] = P[eq.DEPTH, l] + 2e-4
+        for _ in range(64):
+            for j in range(nball):
+                for l in range(n):
+                    Y[3 + j, l] = 0.5 * (lo[j, l] + hi[j, l])
+            eq.rhs(Y, P, CA, SA, slot, dY, diag)
+            for j in range(nball):
+                for l in range(n):
+                    if dY[nv + 3 + j, l] > 0.0:
+                        lo[j, l] = Y[3 + j, l]
+                    else:
+                        hi[j, l] = Y[3 + j, l]
+        for l in range(n):
+            out[0, l] = dY[nv, l] / P[eq.IM_IN, l]
+            out[1, l] = dY[nv + 1, l] / P[eq.IM_IN, l]
+
+    eps = 1e-9
+    for _ in range(40):
+        balls_and_residual(res)
+        for l in range(n):
+            Y[0, l] += eps
+        balls_and_residual(res_x)
+        for l in range(n):
+            Y[0, l] -= eps
+            Y[1, l] += eps
+        balls_and_residual(res_y)
+        done = True
+        for l in range(n):
+            Y[1, l] -= eps
+            a = (res_x[0, l] - res[0, l]) / eps
+            c = (res_x[1, l] - res[1, l]) / eps
+            b = (res_y[0, l] - res[0, l]) / eps
+            d = (res_y[1, l] - res[1, l]) / eps
+            det = a * d - b * c
+            dx = -(d * res[0, l] - b * res[1, l]) / det
+            dy = -(-c * res[0, l] + a * res[1, l]) / det
+            step = math.sqrt(dx * dx + dy * dy)
+            if step > 5e-6:  # damped Newton: the contact force law is stiffly nonlinear
+                dx *= 5e-6 / step
+                dy *= 5e-6 / step
+            Y[0, l] += dx
+            Y[1, l] += dy
+            if step > 1e-14:
+                done = False
+        if done:
+            break
+    balls_and_residual(res)
+
+
+#: Error scales relative to the static Hertz deflection delta_ref, per kind of state row:
+#: positions, ball velocities, inner-race velocities [1/s], resonator z and z' [relative].
+ERROR_WEIGHTS = {"pos": 1.0, "ball_vel_hz": 30e3, "ring_vel_hz": 3e3, "z": 1e-2}
+
+
+def _error_scale(P, nb_):
+    """Physical scale of each state row per lane, all set by the static Hertz deflection.
+
+    delta_ref = (Q / K)^(2/3) for the most loaded ball (Q ~ 5 W / N_b, K the series constant);
+    velocities scale with a characteristic frequency (ERROR_WEIGHTS), the resonator's relative
+    motion z with delta_ref (omega_in / omega_r)^2 ~ 1e-2 delta_ref.
+    """
+    w = ERROR_WEIGHTS
+    nv = 3 + nb_
+    k_series = (P[eq.K_IN] ** (-2 / 3) + P[eq.K_OUT] ** (-2 / 3)) ** -1.5
+    delta = (5.0 * np.maximum(P[eq.LOAD], 10.0) / nb_ / k_series) ** (2 / 3)
+    wr = np.sqrt(P[eq.K_R] * P[eq.IM_R])
+    scale = np.ones((eq.n_states(nb_), P.shape[1]))
+    scale[:nv] = w["pos"] * delta
+    scale[nv:nv + 3] = delta * 2 * math.pi * w["ring_vel_hz"]
+    scale[nv + 3:2 * nv] = delta * 2 * math.pi * w["ball_vel_hz"]
+    scale[2] = w["z"] * delta
+    scale[nv + 2] = w["z"] * delta * wr
+    return scale
+
+
+def _decimate(x: np.ndarray, m: int) -> np.ndarray:
+    """Anti-alias filter along the last axis and keep every m-th sample (zero delay).
+
+    Linear-phase FIR, flat to 0.40 fs_out and > 80 dB down from 0.50 fs_out (Kaiser window,
+    transition 0.1 fs_out), applied by overlap-add FFT convolution.
+    """
+    h = signal.firwin(110 * m + 1, 0.9 / m, window=("kaiser", 8.0)).astype(x.dtype)
+    return signal.oaconvolve(x, h.reshape((1,) * (x.ndim - 1) + (-1,)), mode="same", axes=-1)[..., ::m]
+
+
+def _run_same_size(cases, duration_s, fs_hz, traces, tol):
+    n = len(cases)
+    nb_ = cases[0].bearing.n_balls
+    ns = eq.n_states(nb_)
+    n_pad = -n % LANES
+    cols = [_case_columns(c) for c in cases]
+    cols += [cols[-1]] * n_pad
+    N = n + n_pad
+    P = np.ascontiguousarray(np.stack([c[0] for c in cols], axis=1))
+    ANG = np.ascontiguousarray(np.stack([c[1] for c in cols], axis=1))
+    CA, SA = np.cos(ANG), np.sin(ANG)
+    n_slot = max(c[3] for c in cols)
+    m = max(2, math.ceil(INTERNAL_RATE_HZ / fs_hz))
+    n_pre = math.ceil(PRE_ROLL_S * fs_hz)
+    n_post = max(64, math.ceil(1e-3 * fs_hz))
+    n_out = int(round(duration_s * fs_hz))
+    if n_out < 1:
+        raise ValueError(f"duration_s={duration_s!r} gives no sample at fs_hz={fs_hz!r}; need >= 1/fs_hz")
+    t0 = -n_pre / fs_hz
+    t_end = (n_out + n_post) / fs_hz
+    n_grid = (n_pre + n_out + n_post) * m + 1
+    grid_dt = 1.0 / (m * fs_hz)
+    Y0 = np.zeros((ns, N))
+    theta0 = np.array([c[2] for c in cols]) + P[eq.OMEGA] * t0
+    Y0[2 * (3 + nb_)] = np.cos(theta0)
+    Y0[2 * (3 + nb_) + 1] = np.sin(theta0)
+    Y0[1] = -1e-6
+    _equilibrium(P, CA, SA, ANG, Y0, n_slot)
+    inv_scale = np.ascontiguousarray(1.0 / (tol * _error_scale(P, nb_)))
+    nv = 3 + nb_
+    rows = [2, nv + 2, -1 - nv, -2 - nv]
+    if traces:
+        rows += list(range(nv)) + [2 * nv, 2 * nv + 1]
+    dense_rows = np.array(rows, dtype=np.int64)
+    max_ev = int((t_end - t0) * P[eq.OMEGA].max() / (2 * math.pi) * nb_ * n_slot) + 2 * nb_ + 4
+    out = np.zeros((N, 3, n_grid), dtype=np.float32)
+    trace = np.zeros((N, len(rows) - 4, n_grid if traces else 0))
+    ev = np.full((N, max_ev, N_EV), np.nan)
+    n_ev = np.zeros(N, dtype=np.int64)
+    stats = np.zeros((N, N_STAT))
+    h_max = min(H_MAX_S, 0.5 * SLOT_MARGIN_RAD / max(P[eq.OMEGA].max(), 1e-9))
+    integrate_batch(P, CA, SA, ANG, Y0, inv_scale, t0, t_end, h_max, grid_dt, n_slot, dense_rows,
+                    out, trace, ev, n_ev, stats)
+    for i in range(n):
+        if stats[i, ST_FAILED]:
+            raise FloatingPointError(
+                f"integration blew up at t={stats[i, ST_FAIL_T]:.6g} s for case {i}: {cases[i].describe()}")
+    coarse = _decimate(out[:n, :, :-1], m)[:, :, n_pre:n_pre + n_out]
+    t = np.arange(n_out) / fs_hz
+    results = []
+    for i, case in enumerate(cases):
+        st = {"accepted_steps": int(stats[i, ST_ACCEPTED]), "rejected_steps": int(stats[i, ST_REJECTED]),
+              "mean_step_s": (t_end - t0) / max(stats[i, ST_ACCEPTED], 1)}
+        tr = _traces(trace[i], P[:, i:i + 1], CA[:, i:i + 1], SA[:, i:i + 1], ANG[:, i:i + 1], n_slot,
+                     t0, grid_dt) if traces else None
+        results.append(SimulationResult(
+            t=t, acceleration=coarse[i, 0], inner_race_acceleration_x=coarse[i, 1],
+            inner_race_acceleration_y=coarse[i, 2], events=_events_frame(ev[i, :n_ev[i]], duration_s),
+            fs_hz=fs_hz, case=case, traces=tr, stats=st))
+    return results
+
+
+def _events_frame(rec: np.ndarray, duration_s: float) -> pd.DataFrame:
+    df = pd.DataFrame(rec[:, _EV_COLS], columns=EVENT_COLUMNS)
+    df["ball"] = df["ball"].astype(np.int64)
+    starts = df["t_entry"].fillna(-np.inf)
+    ends = df["t_exit"].fillna(np.inf)
+    keep = (ends >= 0.0) & (starts < duration_s)
+    return df[keep].sort_values(["t_entry", "ball"], na_position="first").reset_index(drop=True)
+
+
+def _traces(pos, P, CA, SA, ANG, n_slot, t0, grid_dt):
+    """Ball radii and contact forces on the internal grid, from the dense positions (one case)."""
+    nv = pos.shape[0] - 2
+    nb_ = nv - 3
+    n = pos.shape[1]
+    Y = np.zeros((2 * nv + 2, n))
+    Y[:nv] = pos[:nv]
+    Y[2 * nv:] = pos[nv:]
+    Pn = np.ascontiguousarray(np.repeat(P, n, axis=1))
+    rep = lambda a: np.ascontiguousarray(np.repeat(a, n, axis=1))  # noqa: E731
+    slot = np.zeros((n_slot, n), dtype=np.int64)
+    ANGn = rep(ANG)
+    choose_slots(Y, Pn, ANGn, slot)
+    dY = np.empty_like(Y)
+    diag = np.empty((n_slot, eq.N_DIAG, n))
+    CAn, SAn = rep(CA), rep(SA)
+    eq.rhs(Y, Pn, CAn, SAn, slot, dY, diag)
+    d_in = np.empty((nb_, n))
+    d_out = np.empty((nb_, n))
+    eq.ball_deflections(Y, Pn, CAn, SAn, d_in, d_out)
+    k_in, k_out, k_edge = P[eq.K_IN, 0], P[eq.K_OUT, 0], P[eq.K_EDGE, 0]
+    hz = lambda k, d: k * np.maximum(d, 0.0) ** 1.5  # noqa: E731
+    q_en = np.zeros((nb_, n))
+    q_ex = np.zeros((nb_, n))
+    cols = np.arange(n)
+    for k in range(n_slot):
+        q_en[slot[k], cols] = hz(k_edge, diag[k, eq.D_EN])
+        q_ex[slot[k], cols] = hz(k_edge, diag[k, eq.D_EX])
+    return {
+        "t": t0 + grid_dt * np.arange(n),
+        "rho_m": P[eq.RHO_NOM, 0] + pos[3:nv],
+        "x_in_m": pos[0], "y_in_m": pos[1],
+        "q_inner": hz(k_in, d_in),
+        "q_surface": hz(k_out, d_out),
+        "q_entry_edge": q_en, "q_exit_edge": q_ex,
+    }
