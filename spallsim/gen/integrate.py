@@ -46,7 +46,6 @@ ST_ACCEPTED, ST_REJECTED, ST_FAILED, ST_FAIL_T = 0, 1, 2, 3
 N_STAT = 4
 
 SLOT_MARGIN_RAD = 0.02  # a ball this close before the entry edge already gets edge contacts
-H_MIN = 1e-11
 
 
 @nb.njit(**JIT)
@@ -162,9 +161,9 @@ def _track_events(l, t_old, h, slot, diag, prev, open_rec, ev, n_ev):
 
 
 @nb.njit(**DRIVER_JIT)
-def integrate_group(P, CA, SA, ANG, Y0, inv_scale, t0, t_end, h_max, grid_dt, n_slot,
+def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
                     dense_rows, out, trace, ev, n_ev, stats):
-    """Integrate one group of L bearings from t0 to t_end.
+    """Integrate one group of L bearings from their start times to t_end.
 
     Parameters
     ----------
@@ -173,18 +172,29 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, t0, t_end, h_max, grid_dt, n_
     ANG : ndarray, shape (nb, L)
         Ball angles ahead of the cage reference [rad].
     Y0 : ndarray, shape (n_states, L)
-        Initial states at t0.
+        Initial states, lane l at time k0[l] grid_dt.
     inv_scale : ndarray, shape (n_states, L)
         Inverse of the absolute error allowed per state component and step [1/state units].
-    t0, t_end, h_max, grid_dt : float
-        Start and end [s], largest step [s], spacing of the output grid that starts at t0 [s].
+    k0 : ndarray of int64, shape (L,)
+        Start of each lane as an index of the output grid, whose point k lies at k grid_dt [s]
+        (times are formed from integers so that a lane's result does not depend on its group).
+    k_first : int
+        Grid index of out[:, :, 0].
+    t_end : float
+        End time [s].
+    h_max : ndarray, shape (L,)
+        Largest step per lane [s].
+    h_min : float
+        A step below this [s] is a numerical blow-up.
+    grid_dt : float
+        Spacing of the output grid [s].
     n_slot : int
         Defect-slot balls per lane.
     dense_rows : ndarray of int64
         State rows sampled on the grid, a negative entry -1 - r meaning the time derivative of row
         r. The first four must be z, z', x_in'', y_in'' (rows 2, nv + 2, -1 - nv, -2 - nv).
     out : ndarray of float32, shape (L, 3, n_grid)
-        Channels y_r'', x_in'', y_in'' [m/s^2] at t0 + k grid_dt.
+        Channels y_r'', x_in'', y_in'' [m/s^2]; out[l, :, i] at grid index k_first + i.
     trace : ndarray, shape (L, len(dense_rows) - 4, n_grid)
         The remaining dense rows (an empty second axis for none).
     ev, n_ev : ndarray
@@ -206,11 +216,15 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, t0, t_end, h_max, grid_dt, n_
         for l in range(L):
             prev[j, X_EN, l] = -1.0
     open_rec = np.full((nball, L), -1, dtype=np.int64)
-    t = np.full(L, t0)
-    h = np.full(L, min(1e-6, h_max))
+    t = np.empty(L)
+    h = np.empty(L)
+    gi = np.empty(L, dtype=np.int64)
+    for l in range(L):
+        t[l] = k0[l] * grid_dt
+        h[l] = min(1e-6, h_max[l])
+        gi[l] = k0[l]
     hs = np.empty(L)
     err = np.empty(L)
-    gi = np.zeros(L, dtype=np.int64)
     active = np.ones(L, dtype=np.bool_)
     rejected = np.zeros(L, dtype=np.bool_)
     rc = np.empty((dense_rows.shape[0], 5))
@@ -224,7 +238,7 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, t0, t_end, h_max, grid_dt, n_
             for r in range(N_DIAG):
                 prev[j, r, l] = diag[k, r, l]
             if diag[k, X_EN, l] > 0.0 and diag[k, X_EX, l] > 0.0 and n_ev[l] < ev.shape[1]:
-                open_rec[j, l] = n_ev[l]  # a pass already under way at t0: entry unknown
+                open_rec[j, l] = n_ev[l]  # a pass already under way at the start: entry unknown
                 ev[l, n_ev[l], EV_BALL] = j
                 n_ev[l] += 1
 
@@ -249,7 +263,7 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, t0, t_end, h_max, grid_dt, n_
                 continue
             e = err[l]
             if e <= 1.0:
-                _dense_output(l, t[l], hs[l], t0, grid_dt, n_grid, gi, Y, Yt, K, P, dense_rows, rc, val, out, trace)
+                _dense_output(l, t[l], hs[l], k_first, grid_dt, n_grid, gi, Y, Yt, K, P, dense_rows, rc, val, out, trace)
                 _track_events(l, t[l], hs[l], slot, diag, prev, open_rec, ev, n_ev)
                 t[l] += hs[l]
                 for r in range(ns):
@@ -264,20 +278,23 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, t0, t_end, h_max, grid_dt, n_
                 fac = max(0.2, 0.9 * e**-0.2) if math.isfinite(e) else 0.1
                 rejected[l] = True
                 stats[l, ST_REJECTED] += 1
-            h[l] = min(hs[l] * fac, h_max) if hs[l] > 0.0 else h[l]
-            if h[l] < H_MIN:
+            h[l] = min(hs[l] * fac, h_max[l]) if hs[l] > 0.0 else h[l]
+            if h[l] < h_min:
                 stats[l, ST_FAILED] = 1.0
                 stats[l, ST_FAIL_T] = t[l]
                 active[l] = False
 
 
 @nb.njit(**JIT)
-def _dense_output(l, t_old, h, t0, grid_dt, n_grid, gi, Y, Yn, K, P, dense_rows, rc, val, out, trace):
-    """Write grid samples in (t_old, t_old + h] of lane l from Dormand-Prince's continuous extension."""
+def _dense_output(l, t_old, h, k_first, grid_dt, n_grid, gi, Y, Yn, K, P, dense_rows, rc, val, out, trace):
+    """Write grid samples in [t_old, t_old + h] of lane l from Dormand-Prince's continuous extension.
+
+    gi[l] is the next grid index to write; its time is gi[l] grid_dt.
+    """
     t_new = t_old + h
     first = True
-    while gi[l] < n_grid:
-        tg = t0 + gi[l] * grid_dt
+    while gi[l] - k_first < n_grid:
+        tg = gi[l] * grid_dt
         if tg > t_new + 1e-6 * grid_dt:  # rounding must not drop the grid's last point
             break
         if first:
@@ -304,17 +321,17 @@ def _dense_output(l, t_old, h, t0, grid_dt, n_grid, gi, Y, Yn, K, P, dense_rows,
                 dc = -b + (1.0 - th) * (a - th * rc[i, 4])  # d/dtheta of c
                 val[i] = (c + th * dc) / h
         # channels: resonator acceleration y_r'' = -(k_r z + c_r z') / m_r, then x_in'', y_in''
-        out[l, 0, gi[l]] = -(P[K_R, l] * val[0] + P[C_R, l] * val[1]) * P[IM_R, l]
-        out[l, 1, gi[l]] = val[2]
-        out[l, 2, gi[l]] = val[3]
+        out[l, 0, gi[l] - k_first] = -(P[K_R, l] * val[0] + P[C_R, l] * val[1]) * P[IM_R, l]
+        out[l, 1, gi[l] - k_first] = val[2]
+        out[l, 2, gi[l] - k_first] = val[3]
         for i in range(trace.shape[1]):
-            trace[l, i, gi[l]] = val[4 + i]
+            trace[l, i, gi[l] - k_first] = val[4 + i]
         gi[l] += 1
 
 
 @nb.njit(parallel=True, cache=True)
-def integrate_batch(P, CA, SA, ANG, Y0, inv_scale, t0, t_end, h_max, grid_dt, n_slot, dense_rows,
-                    out, trace, ev, n_ev, stats):
+def integrate_batch(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
+                    dense_rows, out, trace, ev, n_ev, stats):
     """Run :func:`integrate_group` over consecutive groups of LANES bearings on all cores.
 
     Arrays are as in :func:`integrate_group` with the lane axis covering the whole batch (a
@@ -328,5 +345,5 @@ def integrate_batch(P, CA, SA, ANG, Y0, inv_scale, t0, t_end, h_max, grid_dt, n_
         integrate_group(np.ascontiguousarray(P[:, a:b]), np.ascontiguousarray(CA[:, a:b]),
                         np.ascontiguousarray(SA[:, a:b]), np.ascontiguousarray(ANG[:, a:b]),
                         np.ascontiguousarray(Y0[:, a:b]), np.ascontiguousarray(inv_scale[:, a:b]),
-                        t0, t_end, h_max, grid_dt, n_slot, dense_rows,
+                        k0[a:b], k_first, t_end, h_max[a:b], h_min, grid_dt, n_slot, dense_rows,
                         out[a:b], trace[a:b], ev[a:b], n_ev[a:b], stats[a:b])

@@ -27,8 +27,8 @@ from spallsim.gen.parameters import Dynamics, Operating, OuterRaceDefect
 #: Chosen by the convergence study in tests/test_convergence.py: relative L2 error of the 48 kHz
 #: acceleration below 1e-3 on the standard case.
 DEFAULT_TOL = 1e-6
+H_MIN_S = 1e-11  # a step below this means the integration has blown up
 H_MAX_S = 20e-6  # stability caps the step near 8 us anyway; this bounds the dense-output span
-PRE_ROLL_S = 3e-3  # settling after the static start, and the anti-alias filter's lead-in
 INTERNAL_RATE_HZ = 200e3  # dense-output grid, anti-aliased and decimated to fs_hz
 EVENT_COLUMNS = ["ball", "t_entry", "t_liftoff", "t_bottom", "t_exit_impact", "t_exit"]
 _EV_COLS = [EV_BALL, EV_ENTRY, EV_LIFTOFF, EV_BOTTOM, EV_EXIT_IMPACT, EV_EXIT]
@@ -113,13 +113,14 @@ class SimulationResult:
 
 
 def simulate(bearing, defect, operating, duration_s, fs_hz, *, dynamics=None, ball0_angle_deg=None,
-             traces=False, tol=DEFAULT_TOL) -> SimulationResult:
-    """Simulate one bearing (see :func:`simulate_batch` for the parameters)."""
+             traces=False, tol=DEFAULT_TOL, max_step_s=H_MAX_S) -> SimulationResult:
+    """Simulate one bearing (see :class:`Case` and :func:`simulate_batch` for the parameters)."""
     case = Case(bearing, defect, operating, dynamics or Dynamics(), ball0_angle_deg)
-    return simulate_batch([case], duration_s, fs_hz, traces=traces, tol=tol)[0]
+    return simulate_batch([case], duration_s, fs_hz, traces=traces, tol=tol, max_step_s=max_step_s)[0]
 
 
-def simulate_batch(cases, duration_s, fs_hz, *, traces=False, tol=DEFAULT_TOL) -> list[SimulationResult]:
+def simulate_batch(cases, duration_s, fs_hz, *, traces=False, tol=DEFAULT_TOL,
+                   max_step_s=H_MAX_S) -> list[SimulationResult]:
     """Simulate many bearings in one vectorised, multi-core call.
 
     Parameters
@@ -133,7 +134,10 @@ def simulate_batch(cases, duration_s, fs_hz, *, traces=False, tol=DEFAULT_TOL) -
     traces : bool
         Also return ball positions and contact forces on the internal grid.
     tol : float
-        Local error tolerance relative to each state's physical scale.
+        Local error tolerance relative to each state's physical scale (see ``_error_scale``).
+    max_step_s : float
+        Largest internal step [s]. With a huge ``tol`` every step has this length: a fixed-step
+        Dormand-Prince run, as the convergence tests use.
 
     Returns
     -------
@@ -143,14 +147,15 @@ def simulate_batch(cases, duration_s, fs_hz, *, traces=False, tol=DEFAULT_TOL) -
     Notes
     -----
     Each case starts from its static equilibrium (solved exactly, all contacts and the defect
-    included) PRE_ROLL_S before t = 0, so no start transient reaches the output.
+    included) a settling time before t = 0 (``_pre_roll_s``), so no start transient reaches the output.
     """
     cases = list(cases)
     if not cases:
         raise ValueError("cases is empty; give at least one Case")
     duration_s = check_range("duration_s", duration_s, 0.0, 3600.0)
     fs_hz = check_range("fs_hz", fs_hz, 1000.0, 10e6, low_open=False)
-    tol = check_range("tol", tol, 0.0, 1.0)
+    tol = check_range("tol", tol, 0.0, 1e12)
+    max_step_s = check_range("max_step_s", max_step_s, 0.0, 1e-3, high_open=False)
     for c in cases:
         if not isinstance(c, Case):
             raise ValueError(f"cases must hold spallsim.gen.Case objects, got {c!r}")
@@ -159,7 +164,7 @@ def simulate_batch(cases, duration_s, fs_hz, *, traces=False, tol=DEFAULT_TOL) -
     for i, c in enumerate(cases):
         by_balls.setdefault(c.bearing.n_balls, []).append(i)
     for idx in by_balls.values():
-        for i, r in zip(idx, _run_same_size([cases[i] for i in idx], duration_s, fs_hz, traces, tol)):
+        for i, r in zip(idx, _run_same_size([cases[i] for i in idx], duration_s, fs_hz, traces, tol, max_step_s)):
             results[i] = r
     return results
 
@@ -235,6 +240,7 @@ def _equilibrium(P, CA, SA, ANG, Y, n_slot):
             out[1, l] = dY[nv + 1, l] / P[eq.IM_IN, l]
 
     eps = 1e-9
+    moving = np.ones(n, dtype=np.bool_)  # a converged lane stops moving: no lane waits on another
     for _ in range(40):
         balls_and_residual(res)
         for l in range(n):
@@ -244,9 +250,10 @@ def _equilibrium(P, CA, SA, ANG, Y, n_slot):
             Y[0, l] -= eps
             Y[1, l] += eps
         balls_and_residual(res_y)
-        done = True
         for l in range(n):
             Y[1, l] -= eps
+            if not moving[l]:
+                continue
             a = (res_x[0, l] - res[0, l]) / eps
             c = (res_x[1, l] - res[1, l]) / eps
             b = (res_y[0, l] - res[0, l]) / eps
@@ -260,9 +267,8 @@ def _equilibrium(P, CA, SA, ANG, Y, n_slot):
                 dy *= 5e-6 / step
             Y[0, l] += dx
             Y[1, l] += dy
-            if step > 1e-14:
-                done = False
-        if done:
+            moving[l] = step > 1e-14
+        if not moving.any():
             break
     balls_and_residual(res)
 
@@ -293,6 +299,17 @@ def _error_scale(P, nb_):
     return scale
 
 
+def _pre_roll_s(P, lead_s: float) -> np.ndarray:
+    """Settling time simulated before t = 0 and discarded, per lane [s].
+
+    The static equilibrium is exact, but a rolling bearing's steady state also moves: the
+    inner race rings at its mode on the contacts, decaying with time constant 2 m_in / c_s. Seven
+    time constants (1e-3 of the start error), at least 3 ms and twice the anti-alias filter's lead-in.
+    """
+    tau = 2.0 / np.maximum(P[eq.C_S] * P[eq.IM_IN], 1e-9)
+    return np.minimum(np.maximum(max(3e-3, 2 * lead_s), 7.0 * tau), 50e-3)
+
+
 def _decimate(x: np.ndarray, m: int) -> np.ndarray:
     """Anti-alias filter along the last axis and keep every m-th sample (zero delay).
 
@@ -303,66 +320,73 @@ def _decimate(x: np.ndarray, m: int) -> np.ndarray:
     return signal.oaconvolve(x, h.reshape((1,) * (x.ndim - 1) + (-1,)), mode="same", axes=-1)[..., ::m]
 
 
-def _run_same_size(cases, duration_s, fs_hz, traces, tol):
-    n = len(cases)
-    nb_ = cases[0].bearing.n_balls
-    ns = eq.n_states(nb_)
-    n_pad = -n % LANES
+def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s):
+    """Simulate cases with one ball count in one kernel call; see :func:`simulate_batch`."""
+    n, nb_ = len(cases), cases[0].bearing.n_balls
+    n_out = int(round(duration_s * fs_hz))
+    if n_out < 1:
+        raise ValueError(f"duration_s={duration_s!r} gives no sample at fs_hz={fs_hz!r}; need >= 1/fs_hz")
     cols = [_case_columns(c) for c in cases]
-    cols += [cols[-1]] * n_pad
-    N = n + n_pad
+    cols += [cols[-1]] * (-n % LANES)
     P = np.ascontiguousarray(np.stack([c[0] for c in cols], axis=1))
     ANG = np.ascontiguousarray(np.stack([c[1] for c in cols], axis=1))
     CA, SA = np.cos(ANG), np.sin(ANG)
     n_slot = max(c[3] for c in cols)
+    # Every per-case choice (start, step cap) is made per lane, so a case's result does not depend
+    # on what else is in the batch; grid times are integers times grid_dt for the same reason.
     m = max(2, math.ceil(INTERNAL_RATE_HZ / fs_hz))
-    n_pre = math.ceil(PRE_ROLL_S * fs_hz)
-    n_post = max(64, math.ceil(1e-3 * fs_hz))
-    n_out = int(round(duration_s * fs_hz))
-    if n_out < 1:
-        raise ValueError(f"duration_s={duration_s!r} gives no sample at fs_hz={fs_hz!r}; need >= 1/fs_hz")
-    t0 = -n_pre / fs_hz
-    t_end = (n_out + n_post) / fs_hz
-    n_grid = (n_pre + n_out + n_post) * m + 1
     grid_dt = 1.0 / (m * fs_hz)
-    Y0 = np.zeros((ns, N))
-    theta0 = np.array([c[2] for c in cols]) + P[eq.OMEGA] * t0
-    Y0[2 * (3 + nb_)] = np.cos(theta0)
-    Y0[2 * (3 + nb_) + 1] = np.sin(theta0)
-    Y0[1] = -1e-6
-    _equilibrium(P, CA, SA, ANG, Y0, n_slot)
+    n_lead = max(64, math.ceil(1e-3 * fs_hz))  # output samples around the window for the AA filter
+    n_pre = np.ceil(_pre_roll_s(P, n_lead / fs_hz) * fs_hz).astype(np.int64)
+    k0 = -n_pre * m
+    k_first = int(k0.min())
+    t_end = (n_out + n_lead) / fs_hz
+    n_grid = (n_out + n_lead) * m + 1 - k_first
+    Y0 = _static_start(P, CA, SA, ANG, np.array([c[2] for c in cols]) + P[eq.OMEGA] * k0 * grid_dt, n_slot)
     inv_scale = np.ascontiguousarray(1.0 / (tol * _error_scale(P, nb_)))
     nv = 3 + nb_
-    rows = [2, nv + 2, -1 - nv, -2 - nv]
-    if traces:
-        rows += list(range(nv)) + [2 * nv, 2 * nv + 1]
-    dense_rows = np.array(rows, dtype=np.int64)
-    max_ev = int((t_end - t0) * P[eq.OMEGA].max() / (2 * math.pi) * nb_ * n_slot) + 2 * nb_ + 4
+    rows = [2, nv + 2, -1 - nv, -2 - nv] + (list(range(nv)) + [2 * nv, 2 * nv + 1] if traces else [])
+    max_ev = int((t_end - k_first * grid_dt) * P[eq.OMEGA].max() / (2 * math.pi) * nb_ * n_slot) + 2 * nb_ + 4
+    N = P.shape[1]
     out = np.zeros((N, 3, n_grid), dtype=np.float32)
     trace = np.zeros((N, len(rows) - 4, n_grid if traces else 0))
     ev = np.full((N, max_ev, N_EV), np.nan)
     n_ev = np.zeros(N, dtype=np.int64)
     stats = np.zeros((N, N_STAT))
-    h_max = min(H_MAX_S, 0.5 * SLOT_MARGIN_RAD / max(P[eq.OMEGA].max(), 1e-9))
-    integrate_batch(P, CA, SA, ANG, Y0, inv_scale, t0, t_end, h_max, grid_dt, n_slot, dense_rows,
-                    out, trace, ev, n_ev, stats)
+    h_max = np.minimum(max_step_s, 0.5 * SLOT_MARGIN_RAD / np.maximum(P[eq.OMEGA], 1e-9))
+    integrate_batch(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, H_MIN_S, grid_dt, n_slot,
+                    np.array(rows, dtype=np.int64), out, trace, ev, n_ev, stats)
     for i in range(n):
         if stats[i, ST_FAILED]:
             raise FloatingPointError(
                 f"integration blew up at t={stats[i, ST_FAIL_T]:.6g} s for case {i}: {cases[i].describe()}")
-    coarse = _decimate(out[:n, :, :-1], m)[:, :, n_pre:n_pre + n_out]
+    # the filter sees the same span [-n_lead, n_out + n_lead) output samples for every case
+    lead = -n_lead * m - k_first
+    coarse = _decimate(out[:n, :, lead:lead + (n_out + 2 * n_lead) * m], m)[:, :, n_lead:n_lead + n_out]
     t = np.arange(n_out) / fs_hz
     results = []
     for i, case in enumerate(cases):
         st = {"accepted_steps": int(stats[i, ST_ACCEPTED]), "rejected_steps": int(stats[i, ST_REJECTED]),
-              "mean_step_s": (t_end - t0) / max(stats[i, ST_ACCEPTED], 1)}
-        tr = _traces(trace[i], P[:, i:i + 1], CA[:, i:i + 1], SA[:, i:i + 1], ANG[:, i:i + 1], n_slot,
-                     t0, grid_dt) if traces else None
+              "mean_step_s": (t_end - k0[i] * grid_dt) / max(stats[i, ST_ACCEPTED], 1)}
+        start = k0[i] - k_first
+        tr = _traces(trace[i, :, start:], P[:, i:i + 1], CA[:, i:i + 1], SA[:, i:i + 1], ANG[:, i:i + 1], n_slot,
+                     k0[i], grid_dt) if traces else None
         results.append(SimulationResult(
             t=t, acceleration=coarse[i, 0], inner_race_acceleration_x=coarse[i, 1],
             inner_race_acceleration_y=coarse[i, 2], events=_events_frame(ev[i, :n_ev[i]], duration_s),
             fs_hz=fs_hz, case=case, traces=tr, stats=st))
     return results
+
+
+def _static_start(P, CA, SA, ANG, theta0, n_slot):
+    """States at rest in static equilibrium with the cage at angle theta0 [rad] per lane."""
+    nb_ = CA.shape[0]
+    Y0 = np.zeros((eq.n_states(nb_), P.shape[1]))
+    Y0[2 * (3 + nb_)] = np.cos(theta0)
+    Y0[2 * (3 + nb_) + 1] = np.sin(theta0)
+    Y0[1] = -1e-6
+    _equilibrium(P, CA, SA, ANG, Y0, n_slot)
+    return Y0
 
 
 def _events_frame(rec: np.ndarray, duration_s: float) -> pd.DataFrame:
@@ -374,7 +398,7 @@ def _events_frame(rec: np.ndarray, duration_s: float) -> pd.DataFrame:
     return df[keep].sort_values(["t_entry", "ball"], na_position="first").reset_index(drop=True)
 
 
-def _traces(pos, P, CA, SA, ANG, n_slot, t0, grid_dt):
+def _traces(pos, P, CA, SA, ANG, n_slot, k_start, grid_dt):
     """Ball radii and contact forces on the internal grid, from the dense positions (one case)."""
     nv = pos.shape[0] - 2
     nb_ = nv - 3
@@ -403,7 +427,7 @@ def _traces(pos, P, CA, SA, ANG, n_slot, t0, grid_dt):
         q_en[slot[k], cols] = hz(k_edge, diag[k, eq.D_EN])
         q_ex[slot[k], cols] = hz(k_edge, diag[k, eq.D_EX])
     return {
-        "t": t0 + grid_dt * np.arange(n),
+        "t": (k_start + np.arange(n)) * grid_dt,
         "rho_m": P[eq.RHO_NOM, 0] + pos[3:nv],
         "x_in_m": pos[0], "y_in_m": pos[1],
         "q_inner": hz(k_in, d_in),

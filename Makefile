@@ -1,0 +1,31 @@
+# `make demo` and `make test` each set up everything on a fresh machine with Python 3.11 and pip.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+OUT ?= demo-out
+
+.PHONY: demo test lint bench clean-cache
+
+$(STAMP): pyproject.toml constraints.txt
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[plot,dev]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/spallsim reproduce paper --out $(OUT)
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check spallsim tests bench
+
+test: $(STAMP) lint
+	$(PY) -m pytest -q
+
+bench: $(STAMP)
+	$(PY) bench/engine.py
+
+# numba caches each kernel keyed on its own file only: after editing equations.py, kernels in
+# other modules that inline it would keep stale machine code.
+clean-cache:
+	find spallsim -name '*.nbi' -delete -o -name '*.nbc' -delete

@@ -1,0 +1,165 @@
+"""Command line: ``spallsim simulate`` (one run to Parquet) and ``spallsim reproduce paper``.
+
+Every argument is checked before any simulation starts; a bad one ends the command with one line
+``spallsim: error: <message>`` on stderr, exit status 2, and no file written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+from pathlib import Path
+
+import pyarrow as pa
+
+from spallsim import __version__, reproduce
+from spallsim.datasets import write_table_atomic
+from spallsim.gen import Bearing, Case, Operating, OuterRaceDefect, simulate_batch
+
+
+class _ArgumentError(ValueError):
+    """argparse's own complaints, reported like every other bad input."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise _ArgumentError(message)
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="spallsim", description="Labelled synthetic vibration of defective rolling-element bearings.")
+    parser.add_argument("--version", action="version", version=f"spallsim {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sim = sub.add_parser("simulate", help="simulate one bearing and write its signals to Parquet")
+    sim.add_argument("--bearing", default="6205", help="catalog name (default 6205)")
+    sim.add_argument("--length-mm", type=float, help="defect length along the rolling direction [mm]")
+    sim.add_argument("--depth-mm", type=float, help="defect depth [mm]")
+    sim.add_argument("--angle-deg", type=float, default=0.0, help="defect centre from the load-zone centre [deg]")
+    sim.add_argument("--rpm", type=float, required=True, help="shaft speed [rev/min]")
+    sim.add_argument("--load-n", type=float, required=True, help="radial load [N]")
+    sim.add_argument("--duration-s", type=float, default=0.5, help="window length [s] (default 0.5)")
+    sim.add_argument("--fs-hz", type=float, default=48000.0, help="sampling rate [Hz] (default 48000)")
+    sim.add_argument("--out", type=Path, required=True, help="output .parquet file")
+    sim.add_argument("--plot", type=Path, help="also save a .png of the acceleration with the events marked")
+    sim.add_argument("--healthy", action="store_true", help="no defect (omit --length-mm and --depth-mm)")
+    rep = sub.add_parser("reproduce", help="reproduce a published result")
+    rep.add_argument("target", choices=["paper"], help="paper: Moazen-Ahmadi & Howard (2013), Figs. 5 and 7")
+    rep.add_argument("--out", type=Path, required=True, help="output folder")
+    return parser
+
+
+def _check_output_file(name: str, path: Path, suffix: str) -> None:
+    """Refuse an output path with the wrong suffix or without an existing folder."""
+    if path.suffix.lower() != suffix:
+        raise ValueError(f"{name}={str(path)!r} must end in {suffix}")
+    if path.is_dir():
+        raise ValueError(f"{name}={str(path)!r} is a folder; give a file name")
+    if not path.parent.is_dir():
+        raise ValueError(f"{name}={str(path)!r}: folder {str(path.parent)!r} does not exist")
+
+
+def _case_from_args(args) -> Case:
+    """The Case described by the ``simulate`` arguments; every value checked by its constructor."""
+    given = [f"--{n}" for n in ("length-mm", "depth-mm") if getattr(args, n.replace("-", "_")) is not None]
+    if args.healthy and given:
+        raise ValueError(f"--healthy takes no defect, but {' and '.join(given)} given")
+    if not args.healthy and len(given) < 2:
+        raise ValueError("length_mm and depth_mm are required (--length-mm, --depth-mm) unless --healthy")
+    defect = None if args.healthy else OuterRaceDefect(args.length_mm, args.depth_mm, args.angle_deg)
+    return Case(Bearing.from_catalog(args.bearing), defect, Operating(args.rpm, args.load_n))
+
+
+def _json_value(v):
+    """A JSON-safe scalar: NaN becomes null, numpy scalars Python numbers."""
+    if hasattr(v, "item"):
+        v = v.item()
+    return None if isinstance(v, float) and math.isnan(v) else v
+
+
+def run_metadata(result, duration_s: float) -> dict:
+    """What the ``spallsim`` schema metadata of a run holds: parameters, rates, version, events.
+
+    Parameters
+    ----------
+    result : spallsim.gen.SimulationResult
+    duration_s : float
+        Window length [s].
+
+    Returns
+    -------
+    dict
+        ``bearing``, ``defect`` (null when healthy), ``operating``, ``dynamics``, ``ball0_angle_deg``
+        (dataclass fields, units in their names), ``description``, ``fs_hz``, ``duration_s``,
+        ``spallsim_version`` and ``events`` (records, times [s] from the window start, null = did not
+        occur).
+    """
+    case = result.case
+    return {
+        "bearing": dataclasses.asdict(case.bearing),
+        "defect": None if case.defect is None else dataclasses.asdict(case.defect),
+        "operating": dataclasses.asdict(case.operating),
+        "dynamics": dataclasses.asdict(case.dynamics),
+        "ball0_angle_deg": case.ball0_angle_deg,
+        "description": case.describe(),
+        "fs_hz": result.fs_hz,
+        "duration_s": duration_s,
+        "spallsim_version": __version__,
+        "events": [{k: _json_value(v) for k, v in rec.items()} for rec in result.events.to_dict("records")],
+    }
+
+
+def result_table(result, duration_s: float) -> pa.Table:
+    """The signals of a run as a table, with :func:`run_metadata` as JSON under schema key ``spallsim``."""
+    table = pa.table({
+        "t_s": result.t,
+        "acceleration_m_s2": result.acceleration,
+        "inner_race_acceleration_x_m_s2": result.inner_race_acceleration_x,
+        "inner_race_acceleration_y_m_s2": result.inner_race_acceleration_y,
+    })
+    meta = json.dumps(run_metadata(result, duration_s), allow_nan=False)
+    return table.replace_schema_metadata({"spallsim": meta})
+
+
+def _simulate(args) -> None:
+    _check_output_file("out", args.out, ".parquet")
+    if args.plot is not None:
+        _check_output_file("plot", args.plot, ".png")
+        reproduce.check_plotting()
+    case = _case_from_args(args)
+    (result,) = simulate_batch([case], args.duration_s, args.fs_hz)
+    write_table_atomic(result_table(result, args.duration_s), args.out)
+    if args.plot is not None:
+        reproduce.plot_run(result, args.plot)
+    print(f"{args.out}: {result.t.size} samples at {args.fs_hz:g} Hz, {len(result.events)} ball passes")
+
+
+def _reproduce(args) -> None:
+    for line in reproduce.summary(reproduce.reproduce_paper(args.out)):
+        print(line)
+
+
+def main(argv=None) -> int:
+    """Run the ``spallsim`` command.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments without the program name; ``sys.argv[1:]`` by default.
+
+    Returns
+    -------
+    int
+        0 on success, 2 on bad input or a failed simulation (one line on stderr).
+    """
+    try:
+        args = _build_parser().parse_args(argv)
+        {"simulate": _simulate, "reproduce": _reproduce}[args.command](args)
+    except (ValueError, FloatingPointError, reproduce.PlotExtraMissing) as exc:
+        print(f"spallsim: error: {exc}".replace("\n", " "), file=sys.stderr)
+        return 2
+    except SystemExit as exc:  # --help and --version
+        return exc.code if isinstance(exc.code, int) else 0
+    return 0
