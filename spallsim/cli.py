@@ -163,3 +163,7 @@ def main(argv=None) -> int:
     except SystemExit as exc:  # --help and --version
         return exc.code if isinstance(exc.code, int) else 0
     return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -305,7 +305,7 @@ def plot_pass(result, analysis: dict, path, *, neighbours: bool = False, title: 
         axes[3].legend(loc="upper right", fontsize=7)
     handles = _mark_events(axes, times, fs)
     axes[-1].set_xlabel(f"sample at {fs / 1e3:g} kHz (from the window start)")
-    fig.legend(handles=handles, loc="outside upper center", ncols=2, fontsize=8)
+    fig.legend(handles=handles, loc="outside lower center", ncols=2, fontsize=8)
     fig.suptitle(title, fontsize=10)
     _save(fig, path)
 

@@ -15,14 +15,19 @@ def _rel_l2(a, b):
 
 
 @pytest.mark.slow
-def test_fixed_step_error_falls_at_fifth_order_on_a_smooth_problem():
-    # healthy, zero clearance: every ball stays in contact, the right-hand side is smooth; a huge
-    # tolerance turns the controller off, so each step has length max_step_s
-    run = lambda h: simulate(B, None, OP, 0.02, FS, tol=1e9, max_step_s=h).acceleration  # noqa: E731
-    ref = run(0.25e-6)
-    errors = [_rel_l2(run(h), ref) for h in (4e-6, 2.83e-6, 2e-6)]
-    orders = np.diff(np.log(errors)) / np.diff(np.log([4e-6, 2.83e-6, 2e-6]))
-    assert np.all((orders > 4.5) & (orders < 7.0)), (errors, orders)
+def test_fixed_step_error_falls_at_fifth_order():
+    # a huge tolerance turns the controller off, so every step has length max_step_s; the loaded
+    # ball's radial motion stays in contact and smooth (unloaded balls at zero clearance flicker in
+    # and out of contact, so the acceleration is not the place to read a classical order)
+    def run(h):
+        tr = simulate(B, None, OP, 0.02, FS, tol=1e9, max_step_s=h, ball0_angle_deg=0.0, traces=True).traces
+        return tr["rho_m"][0]
+
+    hs = np.array([2e-6, 1.41e-6, 1e-6, 0.707e-6])
+    ref = run(0.125e-6)
+    errors = [_rel_l2(run(h) - ref.mean(), ref - ref.mean()) for h in hs]
+    orders = np.diff(np.log(errors)) / np.diff(np.log(hs))
+    assert np.all((orders > 4.5) & (orders < 6.0)), (errors, orders)
 
 
 @pytest.mark.slow

@@ -316,8 +316,9 @@ def _decimate(x: np.ndarray, m: int) -> np.ndarray:
     Linear-phase FIR, flat to 0.40 fs_out and > 80 dB down from 0.50 fs_out (Kaiser window,
     transition 0.1 fs_out), applied by overlap-add FFT convolution.
     """
-    h = signal.firwin(110 * m + 1, 0.9 / m, window=("kaiser", 8.0)).astype(x.dtype)
-    return signal.oaconvolve(x, h.reshape((1,) * (x.ndim - 1) + (-1,)), mode="same", axes=-1)[..., ::m]
+    h = signal.firwin(110 * m + 1, 0.9 / m, window=("kaiser", 8.0))
+    return signal.oaconvolve(x.astype(np.float64), h.reshape((1,) * (x.ndim - 1) + (-1,)), mode="same",
+                             axes=-1)[..., ::m]
 
 
 def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s):
@@ -362,7 +363,8 @@ def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s):
                 f"integration blew up at t={stats[i, ST_FAIL_T]:.6g} s for case {i}: {cases[i].describe()}")
     # the filter sees the same span [-n_lead, n_out + n_lead) output samples for every case
     lead = -n_lead * m - k_first
-    coarse = _decimate(out[:n, :, lead:lead + (n_out + 2 * n_lead) * m], m)[:, :, n_lead:n_lead + n_out]
+    coarse = [_decimate(out[i, :, lead:lead + (n_out + 2 * n_lead) * m], m)[:, n_lead:n_lead + n_out]
+              for i in range(n)]  # one case at a time: float64 filtering without a batch-sized copy
     t = np.arange(n_out) / fs_hz
     results = []
     for i, case in enumerate(cases):
@@ -372,8 +374,8 @@ def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s):
         tr = _traces(trace[i, :, start:], P[:, i:i + 1], CA[:, i:i + 1], SA[:, i:i + 1], ANG[:, i:i + 1], n_slot,
                      k0[i], grid_dt) if traces else None
         results.append(SimulationResult(
-            t=t, acceleration=coarse[i, 0], inner_race_acceleration_x=coarse[i, 1],
-            inner_race_acceleration_y=coarse[i, 2], events=_events_frame(ev[i, :n_ev[i]], duration_s),
+            t=t, acceleration=coarse[i][0], inner_race_acceleration_x=coarse[i][1],
+            inner_race_acceleration_y=coarse[i][2], events=_events_frame(ev[i, :n_ev[i]], duration_s),
             fs_hz=fs_hz, case=case, traces=tr, stats=st))
     return results
 
