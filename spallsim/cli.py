@@ -63,7 +63,7 @@ def _check_output_file(name: str, path: Path, suffix: str) -> None:
 
 def _case_from_args(args) -> Case:
     """The Case described by the ``simulate`` arguments; every value checked by its constructor."""
-    given = [f"--{n}" for n in ("length-mm", "depth-mm") if getattr(args, n.replace("-", "_")) is not None]
+    given = [flag for flag, v in (("--length-mm", args.length_mm), ("--depth-mm", args.depth_mm)) if v is not None]
     if args.healthy and given:
         raise ValueError(f"--healthy takes no defect, but {' and '.join(given)} given")
     if not args.healthy and len(given) < 2:

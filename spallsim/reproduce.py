@@ -20,6 +20,9 @@ from spallsim.models import eq17_length_mm
 PAPER_BEARING = "6205"
 PAPER_OPERATING = Operating(rpm=1200.0, load_n=1000.0)
 PAPER_FS_HZ = 48000.0
+# The paper's 30 kHz resonance lies above a 48 kHz sensor's Nyquist frequency: the anti-aliased
+# signal keeps only its low-frequency skirt, so panel (a) also shows the full-band response.
+WIDEBAND_FS_HZ = 192000.0
 PAPER_DEFECTS = {"case1": OuterRaceDefect(1.1, 0.25), "case2": OuterRaceDefect(6.93, 0.25)}
 PAPER_T_I_SAMPLES, PAPER_LENGTH_MM = 23, 1.11  # printed for Fig. 5
 PAPER_BOTTOM_CONTACT_SAMPLES = 10  # Fig. 7(b): bottom contact from 1870 to 1880 samples
@@ -137,7 +140,7 @@ def contact_onsets(t, q, t_from, t_to) -> np.ndarray:
 
 
 def _first_after(t, mask, t_from) -> float:
-    """First grid time >= t_from where ``mask`` holds [s]; NaN if none."""
+    """First grid time >= t_from where ``mask`` holds [s]; NaN if none, or if t_from is NaN."""
     idx = np.flatnonzero(mask & (t >= t_from))
     return float(t[idx[0]]) if idx.size else math.nan
 
@@ -159,8 +162,6 @@ def inner_race_impact(traces, ball: int, t_liftoff: float) -> float:
     float
         NaN when the ball never lifts off or never touches the inner race again in the window.
     """
-    if not np.isfinite(t_liftoff):
-        return math.nan
     t, q = traces["t"], traces["q_inner"][ball]
     # Start from the first unloaded grid sample: the event's interpolated lift-off time may fall
     # just before the last loaded sample.
@@ -225,8 +226,7 @@ def analyse_pass(result) -> dict:
              "exit": row["t_exit"]}
     times = {k: float(v) for k, v in times.items()}
     t_i = (times["exit_impact"] - times["entry"]) * fs
-    bottom_end = _first_after(tr["t"], tr["q_surface"][j] <= 0.0, times["bottom"]) if np.isfinite(
-        times["bottom"]) else math.nan
+    bottom_end = _first_after(tr["t"], tr["q_surface"][j] <= 0.0, times["bottom"])  # NaN without a strike
     b = case.bearing
     return {
         "ball": j,
@@ -256,7 +256,7 @@ def _mark_events(axes, times: dict, fs: float) -> list:
     return handles
 
 
-def plot_pass(result, analysis: dict, path, *, neighbours: bool = False, title: str = "") -> None:
+def plot_pass(result, analysis: dict, path, *, neighbours: bool = False, title: str = "", wideband=None) -> None:
     """Paper Fig. 5 / 7 for one ball pass: sensor signal, ball trace, contact forces [, neighbours].
 
     Parameters
@@ -271,6 +271,8 @@ def plot_pass(result, analysis: dict, path, *, neighbours: bool = False, title: 
         Add panel (d): inner-race forces of balls j - 1, j, j + 1 (Fig. 7(d)).
     title : str
         Figure title.
+    wideband : spallsim.gen.SimulationResult, optional
+        The same case sampled faster, drawn under the sensor signal in panel (a).
     """
     tr, fs, b, j = result.traces, result.fs_hz, result.case.bearing, analysis["ball"]
     times = analysis["times_s"]
@@ -280,8 +282,14 @@ def plot_pass(result, analysis: dict, path, *, neighbours: bool = False, title: 
     axes = fig.subplots(4 if neighbours else 3, 1, sharex=True)
     n = np.arange(result.t.size)
     sel = (result.t >= t0) & (result.t <= t1)
-    axes[0].plot(n[sel], result.acceleration[sel], ".-", color="k", lw=0.8, ms=3)
-    axes[0].set_ylabel("(a) sensor accel. [m/s$^2$]")
+    if wideband is not None:
+        w = (wideband.t >= t0) & (wideband.t <= t1)
+        axes[0].plot(wideband.t[w] * fs, wideband.acceleration[w], color="tab:blue", lw=0.7,
+                     label=f"full band ({wideband.fs_hz / 1e3:g} kHz sampling)")
+    axes[0].plot(n[sel], result.acceleration[sel], ".-", color="k", lw=0.8, ms=3,
+                 label=f"sensor at {fs / 1e3:g} kHz, anti-aliased")
+    axes[0].set_ylabel("(a) resonator accel. [m/s$^2$]")
+    axes[0].legend(loc="lower left", fontsize=7)
     g = (tr["t"] >= t0) & (tr["t"] <= t1)
     x = tr["t"][g] * fs
     axes[1].plot(x, (tr["rho_m"][j, g] + b.r_ball_m) * 1e3, color="k", lw=1.0)
@@ -451,10 +459,12 @@ def reproduce_paper(out_dir) -> dict:
     bearing = Bearing.from_catalog(PAPER_BEARING)
     cases = [Case(bearing, d, PAPER_OPERATING) for d in PAPER_DEFECTS.values()]
     res1, res2 = simulate_batch(cases, DURATION_S, PAPER_FS_HZ, traces=True)
+    wide1, wide2 = simulate_batch(cases, DURATION_S, WIDEBAND_FS_HZ)
     a1, a2 = analyse_pass(res1), analyse_pass(res2)
     out.mkdir(exist_ok=True)
     files = [out / "case1.png", out / "case2.png", out / "paper_table.md"]
-    plot_pass(res1, a1, files[0], title=f"cf. paper Fig. 5: {res1.case.describe()}")
-    plot_pass(res2, a2, files[1], neighbours=True, title=f"cf. paper Fig. 7: {res2.case.describe()}")
+    plot_pass(res1, a1, files[0], title=f"cf. paper Fig. 5: {res1.case.describe()}", wideband=wide1)
+    plot_pass(res2, a2, files[1], neighbours=True, title=f"cf. paper Fig. 7: {res2.case.describe()}",
+              wideband=wide2)
     _write_text(paper_table(a1, a2, PAPER_FS_HZ), files[2])
     return {"case1": a1, "case2": a2, "files": [str(f) for f in files]}

@@ -9,7 +9,7 @@ from spallsim.gen import Bearing, Operating, OuterRaceDefect, simulate
 FS = 48000.0
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def paper_case(length_mm: float, duration_s: float = 0.03, traces: bool = True):
     """The paper's bearing (a 6205) at 1200 rpm and 1 kN with a 0.25 mm deep outer-race defect."""
     return simulate(Bearing.from_catalog("6205"), OuterRaceDefect(length_mm, 0.25), Operating(1200, 1000),

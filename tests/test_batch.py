@@ -23,7 +23,7 @@ def _cases():
 def test_each_batch_case_equals_simulate_of_that_case():
     cases = _cases()
     batch = simulate_batch(cases, 0.02, FS)
-    for c, r in zip(cases, batch):
+    for c, r in zip(cases, batch, strict=True):
         one = simulate(c.bearing, c.defect, c.operating, 0.02, FS, dynamics=c.dynamics)
         np.testing.assert_array_equal(r.acceleration, one.acceleration)
         np.testing.assert_array_equal(r.inner_race_acceleration_y, one.inner_race_acceleration_y)
@@ -34,7 +34,7 @@ def test_batch_order_does_not_change_results():
     cases = _cases()
     fwd = simulate_batch(cases, 0.02, FS)
     rev = simulate_batch(cases[::-1], 0.02, FS)[::-1]
-    for a, b in zip(fwd, rev):
+    for a, b in zip(fwd, rev, strict=True):
         np.testing.assert_array_equal(a.acceleration, b.acceleration)
 
 

@@ -33,7 +33,8 @@ def _exact_hertz_constant(rx, ry, e_prime):
     # ellipticity k = a/b solves (with kappa = k): Ry/Rx relation through complete elliptic integrals
     def f(k):
         m = 1 - 1 / k**2
-        return k**2 * (special.ellipe(m) - special.ellipk(m) * (1 - m)) / (special.ellipk(m) - special.ellipe(m)) - ry / rx
+        kk, ee = special.ellipk(m), special.ellipe(m)
+        return k**2 * (ee - kk * (1 - m)) / (kk - ee) - ry / rx
 
     k = optimize.brentq(f, 1.0001, 50.0)
     m = 1 - 1 / k**2

@@ -17,7 +17,21 @@ import numba as nb
 import numpy as np
 
 from spallsim.gen.equations import (
-    C_R, D_EN, D_EX, D_IN, D_SURF, EN_C, EN_S, IM_R, JIT, K_R, N_DIAG, OUTSIDE, X_EN, X_EX, rhs,
+    C_R,
+    D_EN,
+    D_EX,
+    D_IN,
+    D_SURF,
+    EN_C,
+    EN_S,
+    IM_R,
+    JIT,
+    K_R,
+    N_DIAG,
+    OUTSIDE,
+    X_EN,
+    X_EX,
+    rhs,
 )
 
 # The driver checks for NaN and inf, so it must not be compiled with fastmath's no-NaN assumption.
@@ -98,6 +112,16 @@ def _stage(Y, K, s, h, out):
         for l in range(Y.shape[1]):
             out[r, l] = Y[r, l] + h[l] * (a0 * K[0, r, l] + a1 * K[1, r, l] + a2 * K[2, r, l]
                                           + a3 * K[3, r, l] + a4 * K[4, r, l] + a5 * K[5, r, l])
+
+
+@nb.njit(**JIT)
+def _accept(take, Yt, K, Y):
+    """Lanes with take > 0 move to the new solution and reuse its derivative (FSAL), all at once."""
+    for r in range(Y.shape[0]):
+        for l in range(Y.shape[1]):
+            ok = take[l] > 0.0
+            Y[r, l] = Yt[r, l] if ok else Y[r, l]
+            K[0, r, l] = K[6, r, l] if ok else K[0, r, l]
 
 
 @nb.njit(**JIT)
@@ -227,6 +251,7 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
     err = np.empty(L)
     active = np.ones(L, dtype=np.bool_)
     rejected = np.zeros(L, dtype=np.bool_)
+    take = np.zeros(L)
     rc = np.empty((dense_rows.shape[0], 5))
     val = np.empty(dense_rows.shape[0])
 
@@ -259,16 +284,16 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
         rhs(Yt, P, CA, SA, slot, K[6], diag)
         _error_norm(K, hs, inv_scale, err)
         for l in range(L):
+            take[l] = 0.0
             if not active[l]:
                 continue
             e = err[l]
             if e <= 1.0:
-                _dense_output(l, t[l], hs[l], k_first, grid_dt, n_grid, gi, Y, Yt, K, P, dense_rows, rc, val, out, trace)
+                _dense_output(l, t[l], hs[l], k_first, grid_dt, n_grid, gi, Y, Yt, K, P, dense_rows, rc, val,
+                              out, trace)
                 _track_events(l, t[l], hs[l], slot, diag, prev, open_rec, ev, n_ev)
                 t[l] += hs[l]
-                for r in range(ns):
-                    Y[r, l] = Yt[r, l]
-                    K[0, r, l] = K[6, r, l]
+                take[l] = 1.0
                 fac = min(5.0, max(0.2, 0.9 * (e + 1e-10) ** -0.2))
                 if rejected[l]:
                     fac = min(fac, 1.0)
@@ -283,6 +308,7 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
                 stats[l, ST_FAILED] = 1.0
                 stats[l, ST_FAIL_T] = t[l]
                 active[l] = False
+        _accept(take, Yt, K, Y)
 
 
 @nb.njit(**JIT)

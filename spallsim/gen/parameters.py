@@ -74,15 +74,21 @@ class Dynamics:
     inner_race_mass_kg : float
         Inner race and the shaft mass it carries, m_in [kg].
     shaft_stiffness_n_m, shaft_damping_ns_m : float
-        The shaft's support of the inner race besides this bearing, k_s [N/m] and c_s [N s/m]
-        (Sawalhi & Randall 2008's values). It takes part of the load: the balls carry W minus k_s y.
+        The shaft's support of the inner race besides this bearing, k_s [N/m] and c_s [N s/m].
+        It takes part of the load: the balls carry W + m_in g minus k_s |y_in|. c_s is Sawalhi &
+        Randall's (2008); k_s is a tenth of their 7.42e7 N/m, so that the balls carry ~90 % of the
+        load. With their value the shaft takes over half of 1 kN, the inner race barely follows a
+        ball into the defect, and the exit impact of the paper's case 1 moves to 0.57 of the span
+        (T_i = 25.7 samples) instead of the paper's half-way (23 samples; 23.8 here).
     resonator_hz, resonator_damping_ratio : float
         The measured high-frequency mode (paper: 30 kHz, 8 %).
     resonator_mass_kg : float
         Its modal mass m_r [kg]; k_r = m_r omega_n^2, c_r = 2 zeta m_r omega_n.
     ball_damping_ns_m : float
         Impact-loss damping [c_rol]_* on a ball's radial motion while it touches a race [N s/m]
-        (paper eq. 16); zero in free flight.
+        (paper eq. 16); zero in free flight. 10 N s/m is about 1.5 % of critical for a loaded 6205
+        ball; larger values hold the ball back after entry and delay case 1's impact (40: 0.55 of
+        the span, 100: 0.57).
     gravity_m_s2 : float
         Gravitational acceleration along -y [m/s^2].
     """

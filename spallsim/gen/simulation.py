@@ -14,12 +14,26 @@ import numpy as np
 import pandas as pd
 from scipy import signal
 
-from spallsim._validate import check_positive, check_range
+from spallsim._validate import check_range
 from spallsim.gen import equations as eq
 from spallsim.gen.bearing import Bearing
 from spallsim.gen.integrate import (
-    EV_BALL, EV_ENTRY, EV_EXIT, EV_EXIT_IMPACT, EV_LIFTOFF, EV_BOTTOM, LANES, N_EV, N_STAT,
-    SLOT_MARGIN_RAD, ST_ACCEPTED, ST_FAIL_T, ST_FAILED, ST_REJECTED, choose_slots, integrate_batch,
+    EV_BALL,
+    EV_BOTTOM,
+    EV_ENTRY,
+    EV_EXIT,
+    EV_EXIT_IMPACT,
+    EV_LIFTOFF,
+    LANES,
+    N_EV,
+    N_STAT,
+    SLOT_MARGIN_RAD,
+    ST_ACCEPTED,
+    ST_FAIL_T,
+    ST_FAILED,
+    ST_REJECTED,
+    choose_slots,
+    integrate_batch,
 )
 from spallsim.gen.parameters import Dynamics, Operating, OuterRaceDefect
 
@@ -164,7 +178,8 @@ def simulate_batch(cases, duration_s, fs_hz, *, traces=False, tol=DEFAULT_TOL,
     for i, c in enumerate(cases):
         by_balls.setdefault(c.bearing.n_balls, []).append(i)
     for idx in by_balls.values():
-        for i, r in zip(idx, _run_same_size([cases[i] for i in idx], duration_s, fs_hz, traces, tol, max_step_s)):
+        runs = _run_same_size([cases[i] for i in idx], duration_s, fs_hz, traces, tol, max_step_s)
+        for i, r in zip(idx, runs, strict=True):
             results[i] = r
     return results
 

@@ -36,7 +36,8 @@ def eq17_length_mm(t_i_samples, rpm, pitch_diameter_mm, ball_diameter_mm, fs_hz)
     comes when the ball centre is half-way through the defect.
     """
     fr = check_positive("rpm", rpm) / 60.0
-    dp, db = check_positive("pitch_diameter_mm", pitch_diameter_mm), check_positive("ball_diameter_mm", ball_diameter_mm)
+    dp = check_positive("pitch_diameter_mm", pitch_diameter_mm)
+    db = check_positive("ball_diameter_mm", ball_diameter_mm)
     return np.asarray(t_i_samples) * math.pi * fr * (dp * dp - db * db) / (dp * check_positive("fs_hz", fs_hz))
 
 
