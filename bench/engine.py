@@ -45,23 +45,29 @@ def rel_l2(a, b) -> float:
 
 
 def solve_ivp_acceleration(case: Case, duration_s: float):
-    """The same window through solve_ivp on the engine's right-hand side; returns (acc, seconds)."""
+    """The window through solve_ivp on the engine's right-hand side.
+
+    Returns the anti-aliased acceleration, the wall time [s], the number of right-hand-side calls
+    and the simulated span [s] (window plus the engine's own settling and filter lead-in).
+    """
     nb = case.bearing.n_balls
     p, ang, ball0, n_slot = sim._case_columns(case)
-    P, ANG = p[:, None].copy(), ang[:, None].copy()
+    # the right-hand side works on LANES lanes: give it LANES copies of the case and read lane 0
+    P, ANG = np.repeat(p[:, None], eq.LANES, 1), np.repeat(ang[:, None], eq.LANES, 1)
     CA, SA = np.cos(ANG), np.sin(ANG)
     m = max(2, int(np.ceil(sim.INTERNAL_RATE_HZ / FS)))
     grid_dt = 1.0 / (m * FS)
     n_lead = max(64, int(np.ceil(1e-3 * FS)))
     n_pre = int(np.ceil(sim._pre_roll_s(P, n_lead / FS)[0] * FS))
     k0, n_out = -n_pre * m, int(round(duration_s * FS))
-    Y0 = sim._static_start(P, CA, SA, ANG, np.array([ball0 + p[eq.OMEGA] * k0 * grid_dt]), n_slot)
-    slot = np.zeros((n_slot, 1), dtype=np.int64)
-    diag = np.empty((n_slot, eq.N_DIAG, 1))
+    Y0 = sim._static_start(P, CA, SA, ANG, np.full(eq.LANES, ball0 + p[eq.OMEGA] * k0 * grid_dt), n_slot)
+    slot = np.zeros((n_slot, eq.LANES), dtype=np.int64)
+    diag = np.empty((n_slot, eq.N_DIAG, eq.LANES))
     dY = np.empty_like(Y0)
+    Y = Y0.copy()
 
     def f(_t, y):
-        Y = y.reshape(-1, 1)
+        Y[:, 0] = y
         ig.choose_slots(Y, P, ANG, slot)
         eq.rhs(Y, P, CA, SA, slot, dY, diag)
         return dY[:, 0].copy()
@@ -76,7 +82,7 @@ def solve_ivp_acceleration(case: Case, duration_s: float):
     acc = -(p[eq.K_R] * sol.y[2] + p[eq.C_R] * sol.y[nv + 2]) * p[eq.IM_R]
     lead = -n_lead * m - k0
     coarse = sim._decimate(acc[None, lead:lead + (n_out + 2 * n_lead) * m], m)[0, n_lead:n_lead + n_out]
-    return coarse, seconds, sol.nfev
+    return coarse, seconds, sol.nfev, t_grid[-1] - t_grid[0]
 
 
 def main():
@@ -113,9 +119,9 @@ def main():
 
     per_window = []
     for c in cases[:2]:
-        acc, seconds, nfev = solve_ivp_acceleration(c, ivp_piece_s)
+        acc, seconds, nfev, span = solve_ivp_acceleration(c, ivp_piece_s)
         piece_ref = simulate(c.bearing, c.defect, c.operating, ivp_piece_s, FS, tol=1e-9).acceleration
-        per_window.append(seconds * window_s / ivp_piece_s)
+        per_window.append(seconds * (span - ivp_piece_s + window_s) / span)  # same settling, longer window
         print(f"solve_ivp RK45 rtol=1e-6: {c.describe()}: {seconds:.1f} s for {ivp_piece_s} s ({nfev} rhs calls), "
               f"rel L2 error {rel_l2(acc, piece_ref):.1e}")
     r = float(np.median(per_window)) / (wall / n_cases)

@@ -24,6 +24,9 @@ import numba as nb
 import numpy as np
 
 FASTMATH = True
+#: Bearings integrated side by side. The lane loops run over this compile-time constant, so LLVM
+#: knows the trip count and vectorises each loop whole (measured 1.5x over a run-time count).
+LANES = 8
 JIT = dict(fastmath=True, error_model="numpy", cache=True)  # numpy error model: no branchy zero-division checks
 
 # Parameter rows of P[row, lane] (SI). Masses are stored inverted: the right-hand side multiplies.
@@ -54,8 +57,9 @@ def hertz(k, d):
 
 @nb.njit(inline="always", fastmath=FASTMATH)
 def ball_contact(Y, P, CA, SA, j, l):
-    """Ball j of lane l: direction (c, s), centre radius rho, offset (dx, dy) and distance from the
-    inner-race centre, inner deflection (eq. 1, 6), and whether its centre is inside the defect."""
+    """Ball j of lane l: direction (c, s), centre radius rho, offset (dx, dy) and inverse distance
+    from the inner-race centre, inner deflection (eq. 1, 6), surface deflection, and whether its
+    centre is inside the defect."""
     ic = Y.shape[0] - 2
     c0 = Y[ic, l]
     s0 = Y[ic + 1, l]
@@ -64,11 +68,13 @@ def ball_contact(Y, P, CA, SA, j, l):
     rho = P[RHO_NOM, l] + Y[3 + j, l]
     dx = rho * c - Y[0, l]
     dy = rho * s - Y[1, l]
-    dist = np.sqrt(dx * dx + dy * dy)
+    d2 = dx * dx + dy * dy
+    inv_dist = 1.0 / np.sqrt(d2)
+    dist = d2 * inv_dist
     d_in = P[R_I, l] + P[R_B, l] - dist
     inside = (P[EN_C, l] * s - P[EN_S, l] * c > 0.0) & (c * P[EX_S, l] - s * P[EX_C, l] > 0.0)
     d_out = Y[3 + j, l] - P[DEPTH, l] if inside else Y[3 + j, l]
-    return c, s, rho, dx, dy, dist, d_in, d_out, inside
+    return c, s, rho, dx, dy, inv_dist, d_in, d_out, inside
 
 
 @nb.njit(**JIT)
@@ -77,8 +83,8 @@ def rhs(Y, P, CA, SA, slot, dY, diag):
 
     Parameters
     ----------
-    Y : ndarray, shape (n_states, L)
-        States of L bearings (see module docstring).
+    Y : ndarray, shape (n_states, LANES)
+        States of LANES bearings (see module docstring).
     P : ndarray, shape (N_PAR, L)
         Parameters, rows as the module constants.
     CA, SA : ndarray, shape (nb, L)
@@ -106,17 +112,16 @@ def rhs(Y, P, CA, SA, slot, dY, diag):
     """
     nv = (Y.shape[0] - 2) // 2
     nball = nv - 3
-    L = Y.shape[1]
     ic = 2 * nv
     # Ball forces on the inner race accumulate straight into its acceleration rows; fewer memory
     # streams in the loop let LLVM prove it safe to vectorise over lanes.
-    for l in range(L):
+    for l in range(LANES):
         dY[nv, l] = 0.0
         dY[nv + 1, l] = 0.0
     for j in range(nball):
-        for l in range(L):
-            c, s, rho, dx, dy, dist, d_in, d_out, inside = ball_contact(Y, P, CA, SA, j, l)
-            q_in = hertz(P[K_IN, l], d_in) / dist
+        for l in range(LANES):
+            c, s, rho, dx, dy, inv_dist, d_in, d_out, inside = ball_contact(Y, P, CA, SA, j, l)
+            q_in = hertz(P[K_IN, l], d_in) * inv_dist
             dY[nv, l] -= q_in * dx
             dY[nv + 1, l] -= q_in * dy
             touch = 1.0 if (d_in > 0.0) | (d_out > 0.0) else 0.0
@@ -126,22 +131,24 @@ def rhs(Y, P, CA, SA, slot, dY, diag):
             dY[nv + 3 + j, l] = (rho * om * om - P[GRAV, l] * s + P[IM_B, l] * (
                 q_in * (dx * c + dy * s) - hertz(P[K_OUT, l], d_out) - touch * P[C_ROL, l] * ud))
     for k in range(slot.shape[0]):
-        for l in range(L):
+        for l in range(LANES):
             j = slot[k, l]
-            c, s, rho, dx, dy, dist, d_in, d_out, inside = ball_contact(Y, P, CA, SA, j, l)
+            c, s, rho, dx, dy, inv_dist, d_in, d_out, inside = ball_contact(Y, P, CA, SA, j, l)
             ro = P[R_O, l]
             x_en = P[EN_C, l] * s - P[EN_S, l] * c
             x_ex = c * P[EX_S, l] - s * P[EX_C, l]
             # |b - C|^2 = rho^2 + r_o^2 - 2 rho r_o cos(angle between ball and corner)
             cos_en = c * P[EN_C, l] + s * P[EN_S, l]
             cos_ex = c * P[EX_C, l] + s * P[EX_S, l]
-            g_en = np.sqrt(rho * rho + ro * ro - 2.0 * rho * ro * cos_en)
-            g_ex = np.sqrt(rho * rho + ro * ro - 2.0 * rho * ro * cos_ex)
-            d_en = P[R_B, l] - g_en if inside else OUTSIDE
-            d_ex = P[R_B, l] - g_ex if inside else OUTSIDE
+            g2_en = rho * rho + ro * ro - 2.0 * rho * ro * cos_en
+            g2_ex = rho * rho + ro * ro - 2.0 * rho * ro * cos_ex
+            ig_en = 1.0 / np.sqrt(g2_en)
+            ig_ex = 1.0 / np.sqrt(g2_ex)
+            d_en = P[R_B, l] - g2_en * ig_en if inside else OUTSIDE
+            d_ex = P[R_B, l] - g2_ex * ig_ex if inside else OUTSIDE
             # inward radial part of the corner force Q (b - C)/|b - C|
-            r_out = (hertz(P[K_EDGE, l], d_en) * (ro * cos_en - rho) / g_en
-                     + hertz(P[K_EDGE, l], d_ex) * (ro * cos_ex - rho) / g_ex)
+            r_out = (hertz(P[K_EDGE, l], d_en) * (ro * cos_en - rho) * ig_en
+                     + hertz(P[K_EDGE, l], d_ex) * (ro * cos_ex - rho) * ig_ex)
             edge_only = ((d_en > 0.0) | (d_ex > 0.0)) & (d_in <= 0.0) & (d_out <= 0.0)
             extra_damp = 1.0 if edge_only else 0.0
             dY[nv + 3 + j, l] -= (r_out + extra_damp * P[C_ROL, l] * Y[nv + 3 + j, l]) * P[IM_B, l]
@@ -151,7 +158,7 @@ def rhs(Y, P, CA, SA, slot, dY, diag):
             diag[k, D_EX, l] = d_ex
             diag[k, X_EN, l] = x_en
             diag[k, X_EX, l] = x_ex
-    for l in range(L):
+    for l in range(LANES):
         x = Y[0, l]
         y = Y[1, l]
         z = Y[2, l]

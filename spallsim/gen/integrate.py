@@ -27,6 +27,7 @@ from spallsim.gen.equations import (
     IM_R,
     JIT,
     K_R,
+    LANES,
     N_DIAG,
     OUTSIDE,
     X_EN,
@@ -36,7 +37,6 @@ from spallsim.gen.equations import (
 
 # The driver checks for NaN and inf, so it must not be compiled with fastmath's no-NaN assumption.
 DRIVER_JIT = dict(fastmath={"contract", "arcp", "nsz", "reassoc"}, error_model="numpy", cache=True)
-LANES = 8  # doubles per AVX-512 register; groups are padded to this many bearings
 
 # Dormand-Prince 5(4) tableau: row s gives stage s+1 from K[0..5]; the last row is the 5th-order
 # solution, ERR the difference of the two embedded solutions (per K[0..6]).
@@ -95,7 +95,7 @@ def advance_slots(Y, P, CA, SA, slot):
     nball = CA.shape[0]
     ic = Y.shape[0] - 2
     sin_margin = math.sin(SLOT_MARGIN_RAD)
-    for l in range(Y.shape[1]):
+    for l in range(LANES):
         j = (slot[0, l] - 1) % nball
         c = Y[ic, l] * CA[j, l] - Y[ic + 1, l] * SA[j, l]
         s = Y[ic + 1, l] * CA[j, l] + Y[ic, l] * SA[j, l]
@@ -109,7 +109,7 @@ def _stage(Y, K, s, h, out):
     """out = Y + h sum_k TAB[s, k] K[k]: the input of stage s + 2 (or the new solution, s = 5)."""
     a0, a1, a2, a3, a4, a5 = TAB[s, 0], TAB[s, 1], TAB[s, 2], TAB[s, 3], TAB[s, 4], TAB[s, 5]
     for r in range(Y.shape[0]):
-        for l in range(Y.shape[1]):
+        for l in range(LANES):
             out[r, l] = Y[r, l] + h[l] * (a0 * K[0, r, l] + a1 * K[1, r, l] + a2 * K[2, r, l]
                                           + a3 * K[3, r, l] + a4 * K[4, r, l] + a5 * K[5, r, l])
 
@@ -118,7 +118,7 @@ def _stage(Y, K, s, h, out):
 def _accept(take, Yt, K, Y):
     """Lanes with take > 0 move to the new solution and reuse its derivative (FSAL), all at once."""
     for r in range(Y.shape[0]):
-        for l in range(Y.shape[1]):
+        for l in range(LANES):
             ok = take[l] > 0.0
             Y[r, l] = Yt[r, l] if ok else Y[r, l]
             K[0, r, l] = K[6, r, l] if ok else K[0, r, l]
@@ -127,19 +127,19 @@ def _accept(take, Yt, K, Y):
 @nb.njit(**JIT)
 def _error_norm(K, h, inv_scale, err):
     """RMS over states of the embedded error estimate, in units of the allowed error, per lane."""
-    ns, L = inv_scale.shape
-    for l in range(L):
+    ns = inv_scale.shape[0]
+    for l in range(LANES):
         err[l] = 0.0
     for r in range(ns):
-        for l in range(L):
+        for l in range(LANES):
             e = h[l] * inv_scale[r, l] * (ERR[0] * K[0, r, l] + ERR[2] * K[2, r, l] + ERR[3] * K[3, r, l]
                                           + ERR[4] * K[4, r, l] + ERR[5] * K[5, r, l] + ERR[6] * K[6, r, l])
             err[l] += e * e
-    for l in range(L):
+    for l in range(LANES):
         err[l] = math.sqrt(err[l] / ns)
 
 
-@nb.njit(cache=True)
+@nb.njit(inline="always")
 def _crossing(t_old, h, v0, v1):
     """Time in [t_old, t_old + h] where a linear interpolant of v0 -> v1 crosses zero."""
     if v1 == v0:
@@ -147,7 +147,7 @@ def _crossing(t_old, h, v0, v1):
     return t_old + h * min(max(-v0 / (v1 - v0), 0.0), 1.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(inline="always")  # inlined: a call would copy every array argument's struct
 def _track_events(l, t_old, h, slot, diag, prev, open_rec, ev, n_ev):
     """Update ball-pass records of lane l after an accepted step (MODEL.md "Numerics")."""
     for k in range(slot.shape[0]):
@@ -226,7 +226,8 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
     stats : ndarray, shape (L, N_STAT)
         Accepted and rejected steps; failure flag and time of a numerical blow-up.
     """
-    ns, L = Y0.shape
+    ns = Y0.shape[0]
+    L = LANES
     nv = (ns - 2) // 2
     nball = nv - 3
     n_grid = out.shape[2]
@@ -252,6 +253,7 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
     active = np.ones(L, dtype=np.bool_)
     rejected = np.zeros(L, dtype=np.bool_)
     take = np.zeros(L)
+    err_old = np.full(L, 1e-4)
     rc = np.empty((dense_rows.shape[0], 5))
     val = np.empty(dense_rows.shape[0])
 
@@ -294,7 +296,11 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
                 _track_events(l, t[l], hs[l], slot, diag, prev, open_rec, ev, n_ev)
                 t[l] += hs[l]
                 take[l] = 1.0
-                fac = min(5.0, max(0.2, 0.9 * (e + 1e-10) ** -0.2))
+                # PI control (Gustafsson; Hairer's DOPRI5 beta = 0.04): damps the step-size
+                # oscillation that a pure I-controller shows at the stability boundary
+                e = max(e, 1e-10)
+                fac = min(5.0, max(0.2, 0.9 * e ** -0.17 * err_old[l] ** 0.04))
+                err_old[l] = max(e, 1e-4)
                 if rejected[l]:
                     fac = min(fac, 1.0)
                 rejected[l] = False
@@ -311,7 +317,7 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
         _accept(take, Yt, K, Y)
 
 
-@nb.njit(**JIT)
+@nb.njit(inline="always", fastmath=True, error_model="numpy")
 def _dense_output(l, t_old, h, k_first, grid_dt, n_grid, gi, Y, Yn, K, P, dense_rows, rc, val, out, trace):
     """Write grid samples in [t_old, t_old + h] of lane l from Dormand-Prince's continuous extension.
 
@@ -357,19 +363,38 @@ def _dense_output(l, t_old, h, k_first, grid_dt, n_grid, gi, Y, Yn, K, P, dense_
 
 @nb.njit(parallel=True, cache=True)
 def integrate_batch(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
-                    dense_rows, out, trace, ev, n_ev, stats):
+                    dense_rows, out, trace, ev, n_ev, stats, n_threads):
     """Run :func:`integrate_group` over consecutive groups of LANES bearings on all cores.
 
     Arrays are as in :func:`integrate_group` with the lane axis covering the whole batch (a
     multiple of LANES); each bearing's result does not depend on its group or on the core count.
+    ``n_threads`` is ``numba.get_num_threads()`` (passed in: read here it would stop caching).
     """
-    n = Y0.shape[1]
-    n_groups = n // LANES
-    for g in nb.prange(n_groups):
-        a = g * LANES
-        b = a + LANES
-        integrate_group(np.ascontiguousarray(P[:, a:b]), np.ascontiguousarray(CA[:, a:b]),
-                        np.ascontiguousarray(SA[:, a:b]), np.ascontiguousarray(ANG[:, a:b]),
-                        np.ascontiguousarray(Y0[:, a:b]), np.ascontiguousarray(inv_scale[:, a:b]),
-                        k0[a:b], k_first, t_end, h_max[a:b], h_min, grid_dt, n_slot, dense_rows,
-                        out[a:b], trace[a:b], ev[a:b], n_ev[a:b], stats[a:b])
+    n_groups = Y0.shape[1] // LANES
+    n_threads = min(n_threads, n_groups)
+    # Thread t takes groups t, t + n_threads, ...: callers sort cases by cost, and contiguous
+    # blocks of groups (prange's static split) would give one core all the expensive ones.
+    for t in nb.prange(n_threads):
+        for g in range(t, n_groups, n_threads):
+            _integrate_group_slice(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt,
+                                   n_slot, dense_rows, out, trace, ev, n_ev, stats, g * LANES)
+
+
+@nb.njit(cache=True)
+def _integrate_group_slice(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
+                           dense_rows, out, trace, ev, n_ev, stats, a):
+    """:func:`integrate_group` on lanes a .. a + LANES of the batch arrays."""
+    b = a + LANES
+    # per-step counters live in the group's own arrays: written in place, neighbouring groups'
+    # counters would share cache lines and the cores would fight over them every step
+    g_ev = np.full((LANES, ev.shape[1], ev.shape[2]), np.nan)
+    g_n_ev = np.zeros(LANES, dtype=np.int64)
+    g_stats = np.zeros((LANES, stats.shape[1]))
+    integrate_group(np.ascontiguousarray(P[:, a:b]), np.ascontiguousarray(CA[:, a:b]),
+                    np.ascontiguousarray(SA[:, a:b]), np.ascontiguousarray(ANG[:, a:b]),
+                    np.ascontiguousarray(Y0[:, a:b]), np.ascontiguousarray(inv_scale[:, a:b]),
+                    k0[a:b], k_first, t_end, h_max[a:b], h_min, grid_dt, n_slot, dense_rows,
+                    out[a:b], trace[a:b], g_ev, g_n_ev, g_stats)
+    ev[a:b] = g_ev
+    n_ev[a:b] = g_n_ev
+    stats[a:b] = g_stats

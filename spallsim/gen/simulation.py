@@ -7,12 +7,13 @@ vectorised call); each case of a batch gives exactly what :func:`simulate` gives
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numba as nb
 import numpy as np
 import pandas as pd
-from scipy import signal
+from scipy import fft, signal
 
 from spallsim._validate import check_range
 from spallsim.gen import equations as eq
@@ -174,14 +175,22 @@ def simulate_batch(cases, duration_s, fs_hz, *, traces=False, tol=DEFAULT_TOL,
         if not isinstance(c, Case):
             raise ValueError(f"cases must hold spallsim.gen.Case objects, got {c!r}")
     results = [None] * len(cases)
+    # One kernel call per ball count. Within it, the lanes of a group step in lockstep until the
+    # slowest is done, so cases of similar cost (time spent inside the defect: its length) share
+    # groups; a case's result does not depend on its neighbours, only the wall time does.
     by_balls: dict[int, list[int]] = {}
-    for i, c in enumerate(cases):
-        by_balls.setdefault(c.bearing.n_balls, []).append(i)
+    for i in sorted(range(len(cases)), key=lambda i: _cost_key(cases[i])):
+        by_balls.setdefault(cases[i].bearing.n_balls, []).append(i)
     for idx in by_balls.values():
         runs = _run_same_size([cases[i] for i in idx], duration_s, fs_hz, traces, tol, max_step_s)
         for i, r in zip(idx, runs, strict=True):
             results[i] = r
     return results
+
+
+def _cost_key(case: Case) -> tuple:
+    """Sort key that puts cases needing similar numbers of steps next to each other."""
+    return (case.defect.length_mm if case.defect else 0.0, case.operating.rpm)
 
 
 def _case_columns(case: Case):
@@ -329,11 +338,19 @@ def _decimate(x: np.ndarray, m: int) -> np.ndarray:
     """Anti-alias filter along the last axis and keep every m-th sample (zero delay).
 
     Linear-phase FIR, flat to 0.40 fs_out and > 80 dB down from 0.50 fs_out (Kaiser window,
-    transition 0.1 fs_out), applied by overlap-add FFT convolution.
+    transition 0.1 fs_out), applied in the frequency domain: one real FFT of the zero-padded fine
+    signal, the filter's response, and an inverse FFT of only the output band. What that leaves out
+    (the aliases of the band above 0.5 fs_out) is the filter's stopband, more than 80 dB down.
     """
     h = signal.firwin(110 * m + 1, 0.9 / m, window=("kaiser", 8.0))
-    return signal.oaconvolve(x.astype(np.float64), h.reshape((1,) * (x.ndim - 1) + (-1,)), mode="same",
-                             axes=-1)[..., ::m]
+    n, half = x.shape[-1], len(h) // 2
+    n_out = n // m
+    nfft = 2 * m * fft.next_fast_len(-(-(n + half) // (2 * m)), real=True)  # no wrap-around, m | nfft
+    hc = np.zeros(nfft)
+    hc[:half + 1], hc[-half:] = h[half:], h[:half]  # centred: zero delay
+    spec = fft.rfft(x.astype(np.float64), nfft, axis=-1)[..., :nfft // (2 * m) + 1]
+    spec *= fft.rfft(hc)[:nfft // (2 * m) + 1]
+    return fft.irfft(spec, nfft // m, axis=-1)[..., :n_out] / m
 
 
 def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s):
@@ -371,15 +388,19 @@ def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s):
     stats = np.zeros((N, N_STAT))
     h_max = np.minimum(max_step_s, 0.5 * SLOT_MARGIN_RAD / np.maximum(P[eq.OMEGA], 1e-9))
     integrate_batch(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, H_MIN_S, grid_dt, n_slot,
-                    np.array(rows, dtype=np.int64), out, trace, ev, n_ev, stats)
+                    np.array(rows, dtype=np.int64), out, trace, ev, n_ev, stats, nb.get_num_threads())
     for i in range(n):
         if stats[i, ST_FAILED]:
             raise FloatingPointError(
                 f"integration blew up at t={stats[i, ST_FAIL_T]:.6g} s for case {i}: {cases[i].describe()}")
     # the filter sees the same span [-n_lead, n_out + n_lead) output samples for every case
     lead = -n_lead * m - k_first
-    coarse = [_decimate(out[i, :, lead:lead + (n_out + 2 * n_lead) * m], m)[:, n_lead:n_lead + n_out]
-              for i in range(n)]  # one case at a time: float64 filtering without a batch-sized copy
+    # one case at a time (float64 filtering without a batch-sized copy), on all cores: the FFTs
+    # release the GIL
+    with ThreadPoolExecutor(nb.get_num_threads()) as pool:
+        coarse = list(pool.map(
+            lambda i: _decimate(out[i, :, lead:lead + (n_out + 2 * n_lead) * m], m)[:, n_lead:n_lead + n_out],
+            range(n)))
     t = np.arange(n_out) / fs_hz
     results = []
     for i, case in enumerate(cases):
@@ -402,7 +423,11 @@ def _static_start(P, CA, SA, ANG, theta0, n_slot):
     Y0[2 * (3 + nb_)] = np.cos(theta0)
     Y0[2 * (3 + nb_) + 1] = np.sin(theta0)
     Y0[1] = -1e-6
-    _equilibrium(P, CA, SA, ANG, Y0, n_slot)
+    for a in range(0, P.shape[1], LANES):  # the right-hand side works on LANES lanes at a time
+        g = np.minimum(np.arange(a, a + LANES), P.shape[1] - 1)  # a short last group repeats its case
+        Yg = np.ascontiguousarray(Y0[:, g])
+        _equilibrium(*(np.ascontiguousarray(x[:, g]) for x in (P, CA, SA, ANG)), Yg, n_slot)
+        Y0[:, a:a + LANES] = Yg[:, :min(LANES, P.shape[1] - a)]
     return Y0
 
 
@@ -423,18 +448,25 @@ def _traces(pos, P, CA, SA, ANG, n_slot, k_start, grid_dt):
     Y = np.zeros((2 * nv + 2, n))
     Y[:nv] = pos[:nv]
     Y[2 * nv:] = pos[nv:]
-    Pn = np.ascontiguousarray(np.repeat(P, n, axis=1))
-    rep = lambda a: np.ascontiguousarray(np.repeat(a, n, axis=1))  # noqa: E731
+    rep = lambda a: np.ascontiguousarray(np.repeat(a, LANES, axis=1))  # noqa: E731
+    Pn, CAn, SAn, ANGn = rep(P), rep(CA), rep(SA), rep(ANG)
     slot = np.zeros((n_slot, n), dtype=np.int64)
-    ANGn = rep(ANG)
-    choose_slots(Y, Pn, ANGn, slot)
-    dY = np.empty_like(Y)
     diag = np.empty((n_slot, eq.N_DIAG, n))
-    CAn, SAn = rep(CA), rep(SA)
-    eq.rhs(Y, Pn, CAn, SAn, slot, dY, diag)
+    dY = np.empty((Y.shape[0], LANES))
+    for a in range(0, n, LANES):  # the right-hand side works on LANES samples at a time
+        k = min(LANES, n - a)
+        Yb = np.zeros((Y.shape[0], LANES))
+        Yb[:, :k] = Y[:, a:a + k]
+        Yb[2 * nv:, k:] = 1.0  # padding: any valid ball direction
+        sb = np.zeros((n_slot, LANES), dtype=np.int64)
+        db = np.empty((n_slot, eq.N_DIAG, LANES))
+        choose_slots(Yb, Pn, ANGn, sb)
+        eq.rhs(Yb, Pn, CAn, SAn, sb, dY, db)
+        slot[:, a:a + k], diag[:, :, a:a + k] = sb[:, :k], db[:, :, :k]
     d_in = np.empty((nb_, n))
     d_out = np.empty((nb_, n))
-    eq.ball_deflections(Y, Pn, CAn, SAn, d_in, d_out)
+    eq.ball_deflections(Y, np.repeat(P, n, axis=1), np.repeat(CA, n, axis=1), np.repeat(SA, n, axis=1),
+                        d_in, d_out)
     k_in, k_out, k_edge = P[eq.K_IN, 0], P[eq.K_OUT, 0], P[eq.K_EDGE, 0]
     hz = lambda k, d: k * np.maximum(d, 0.0) ** 1.5  # noqa: E731
     q_en = np.zeros((nb_, n))
