@@ -104,13 +104,13 @@ def main():
     print(f"engine: {n_cases} windows x {window_s:g} s on {cores} cores: median wall {wall:.2f} s "
           f"(runs {', '.join(f'{w:.2f}' for w in walls)})")
 
-    ref = simulate(STANDARD.bearing, STANDARD.defect, STANDARD.operating, window_s, FS, tol=1e-9)
+    ref = simulate(STANDARD.bearing, STANDARD.defect, STANDARD.operating, window_s, FS, tol=1e-9, method="dp5")
     eng = simulate(STANDARD.bearing, STANDARD.defect, STANDARD.operating, window_s, FS)
     e = rel_l2(eng.acceleration, ref.acceleration)
-    print(f"accuracy: standard case rel L2 error {e:.2e} against tol=1e-9 (mean step {eng.stats['mean_step_s']:.2e} s"
-          f" vs {ref.stats['mean_step_s']:.2e} s)")
+    print(f"accuracy: standard case rel L2 error {e:.2e} against DOPRI5 at tol=1e-9 "
+          f"(mean step {eng.stats['mean_step_s']:.2e} s vs {ref.stats['mean_step_s']:.2e} s)")
     sample = cases[1:9]
-    refs = simulate_batch(sample, min(window_s, 0.2), FS, tol=1e-9)
+    refs = simulate_batch(sample, min(window_s, 0.2), FS, tol=1e-9, method="dp5")
     engs = simulate_batch(sample, min(window_s, 0.2), FS)
     errs = [rel_l2(a.acceleration, b.acceleration) for a, b in zip(engs, refs, strict=True)]
     for c, err in zip(sample, errs, strict=True):
@@ -120,7 +120,7 @@ def main():
     per_window = []
     for c in cases[:2]:
         acc, seconds, nfev, span = solve_ivp_acceleration(c, ivp_piece_s)
-        piece_ref = simulate(c.bearing, c.defect, c.operating, ivp_piece_s, FS, tol=1e-9).acceleration
+        piece_ref = simulate(c.bearing, c.defect, c.operating, ivp_piece_s, FS, tol=1e-9, method="dp5").acceleration
         per_window.append(seconds * (span - ivp_piece_s + window_s) / span)  # same settling, longer window
         print(f"solve_ivp RK45 rtol=1e-6: {c.describe()}: {seconds:.1f} s for {ivp_piece_s} s ({nfev} rhs calls), "
               f"rel L2 error {rel_l2(acc, piece_ref):.1e}")

@@ -36,8 +36,8 @@ DEPTH, EN_C, EN_S, EX_C, EX_S = 18, 19, 20, 21, 22
 N_PAR = 23
 
 # Contact diagnostics per defect-slot ball, diag[slot, row, lane]: signed deflections [m] (inner race,
-# surface under the centre: raceway or defect bottom, entry corner, exit corner) and the two cross
-# products whose signs say whether the ball centre is inside the defect's angular span.
+# surface under the centre: raceway or defect bottom, entry corner, exit corner), OUTSIDE for a ball
+# outside the span, and the two cross products whose signs say whether its centre is inside.
 D_IN, D_SURF, D_EN, D_EX, X_EN, X_EX = 0, 1, 2, 3, 4, 5
 N_DIAG = 6
 OUTSIDE = -1.0  # deflection reported for a contact that cannot exist (ball outside the defect)
@@ -133,10 +133,24 @@ def rhs(Y, P, CA, SA, slot, dY, diag):
     for k in range(slot.shape[0]):
         for l in range(LANES):
             j = slot[k, l]
-            c, s, rho, dx, dy, inv_dist, d_in, d_out, inside = ball_contact(Y, P, CA, SA, j, l)
-            ro = P[R_O, l]
+            c0 = Y[ic, l]
+            s0 = Y[ic + 1, l]
+            c = c0 * CA[j, l] - s0 * SA[j, l]
+            s = s0 * CA[j, l] + c0 * SA[j, l]
             x_en = P[EN_C, l] * s - P[EN_S, l] * c
             x_ex = c * P[EX_S, l] - s * P[EX_C, l]
+            diag[k, X_EN, l] = x_en
+            diag[k, X_EX, l] = x_ex
+            if not ((x_en > 0.0) & (x_ex > 0.0)):
+                # outside the span no edge touches, and no pass contact is defined; most slot balls
+                # are outside most of the time, so this is worth a branch in a scalar loop
+                diag[k, D_IN, l] = OUTSIDE
+                diag[k, D_SURF, l] = OUTSIDE
+                diag[k, D_EN, l] = OUTSIDE
+                diag[k, D_EX, l] = OUTSIDE
+                continue
+            c, s, rho, dx, dy, inv_dist, d_in, d_out, inside = ball_contact(Y, P, CA, SA, j, l)
+            ro = P[R_O, l]
             # |b - C|^2 = rho^2 + r_o^2 - 2 rho r_o cos(angle between ball and corner)
             cos_en = c * P[EN_C, l] + s * P[EN_S, l]
             cos_ex = c * P[EX_C, l] + s * P[EX_S, l]
@@ -144,8 +158,8 @@ def rhs(Y, P, CA, SA, slot, dY, diag):
             g2_ex = rho * rho + ro * ro - 2.0 * rho * ro * cos_ex
             ig_en = 1.0 / np.sqrt(g2_en)
             ig_ex = 1.0 / np.sqrt(g2_ex)
-            d_en = P[R_B, l] - g2_en * ig_en if inside else OUTSIDE
-            d_ex = P[R_B, l] - g2_ex * ig_ex if inside else OUTSIDE
+            d_en = P[R_B, l] - g2_en * ig_en
+            d_ex = P[R_B, l] - g2_ex * ig_ex
             # inward radial part of the corner force Q (b - C)/|b - C|
             r_out = (hertz(P[K_EDGE, l], d_en) * (ro * cos_en - rho) * ig_en
                      + hertz(P[K_EDGE, l], d_ex) * (ro * cos_ex - rho) * ig_ex)
@@ -156,8 +170,6 @@ def rhs(Y, P, CA, SA, slot, dY, diag):
             diag[k, D_SURF, l] = d_out
             diag[k, D_EN, l] = d_en
             diag[k, D_EX, l] = d_ex
-            diag[k, X_EN, l] = x_en
-            diag[k, X_EX, l] = x_ex
     for l in range(LANES):
         x = Y[0, l]
         y = Y[1, l]

@@ -38,9 +38,13 @@ from spallsim.gen.equations import (
 # The driver checks for NaN and inf, so it must not be compiled with fastmath's no-NaN assumption.
 DRIVER_JIT = dict(fastmath={"contract", "arcp", "nsz", "reassoc"}, error_model="numpy", cache=True)
 
-# Dormand-Prince 5(4) tableau: row s gives stage s+1 from K[0..5]; the last row is the 5th-order
-# solution, ERR the difference of the two embedded solutions (per K[0..6]).
-TAB = np.array([
+# An embedded explicit pair, as arrays the driver reads: TAB row s (s < n_inner) gives stage s + 2
+# from K[0..5], row n_inner the propagated solution; ERR weights K[0..6] (K[6] = f(new solution),
+# reused as the next K[0]) for the error estimate; DD the continuous extension (zeros: the cubic
+# Hermite interpolant); EXP the controller's exponent, 1 / (order of the estimate + 1).
+#
+# Dormand-Prince 5(4) (Hairer, Norsett & Wanner, DOPRI5), 6 evaluations per step, 4th-order dense output.
+DP5_TAB = np.array([
     [1 / 5, 0, 0, 0, 0, 0],
     [3 / 40, 9 / 40, 0, 0, 0, 0],
     [44 / 45, -56 / 15, 32 / 9, 0, 0, 0],
@@ -48,9 +52,23 @@ TAB = np.array([
     [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656, 0],
     [35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84],
 ])
-ERR = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
-DD1, DD3, DD4 = -12715105075 / 11282082432, 87487479700 / 32700410799, -10690763975 / 1880347072
-DD5, DD6, DD7 = 701980252875 / 199316789632, -1453857185 / 822651844, 69997945 / 29380423
+DP5_ERR = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
+DP5_DD = np.array([-12715105075 / 11282082432, 0, 87487479700 / 32700410799, -10690763975 / 1880347072,
+                   701980252875 / 199316789632, -1453857185 / 822651844, 69997945 / 29380423])
+# Classical RK4 with the FSAL 3rd-order companion b = (1/6, 1/3, 1/3, 0, 1/6) (error h (k4 - k5) / 6),
+# 4 evaluations per step. Its stability interval on the imaginary axis reaches 2.83 (DOPRI5's,
+# lightly damped, about 1.9), which is what bounds the step between impacts: the balls' radial
+# contact modes at 50-90 kHz.
+RK4_TAB = np.array([
+    [1 / 2, 0, 0, 0, 0, 0],
+    [0, 1 / 2, 0, 0, 0, 0],
+    [0, 0, 1, 0, 0, 0],
+    [1 / 6, 1 / 3, 1 / 3, 1 / 6, 0, 0],
+    [0, 0, 0, 0, 0, 0],
+    [0, 0, 0, 0, 0, 0],
+])
+RK4_ERR = np.array([0, 0, 0, 1 / 6, 0, 0, -1 / 6])
+METHODS = {"dp5": (DP5_TAB, DP5_ERR, DP5_DD, 5, 0.2), "rk4": (RK4_TAB, RK4_ERR, np.zeros(7), 3, 0.25)}
 
 # Event record columns.
 EV_BALL, EV_ENTRY, EV_LIFTOFF, EV_BOTTOM, EV_EXIT_IMPACT, EV_EXIT = 0, 1, 2, 3, 4, 5
@@ -105,9 +123,12 @@ def advance_slots(Y, P, CA, SA, slot):
 
 
 @nb.njit(**JIT)
-def _stage(Y, K, s, h, out):
-    """out = Y + h sum_k TAB[s, k] K[k]: the input of stage s + 2 (or the new solution, s = 5)."""
-    a0, a1, a2, a3, a4, a5 = TAB[s, 0], TAB[s, 1], TAB[s, 2], TAB[s, 3], TAB[s, 4], TAB[s, 5]
+def _stage(Y, K, tab, s, h, out):
+    """out = Y + h sum_k tab[s, k] K[k]: the input of stage s + 2 (or the new solution).
+
+    One pass over all six terms, zeros included: measured faster than a pass per non-zero term.
+    """
+    a0, a1, a2, a3, a4, a5 = tab[s, 0], tab[s, 1], tab[s, 2], tab[s, 3], tab[s, 4], tab[s, 5]
     for r in range(Y.shape[0]):
         for l in range(LANES):
             out[r, l] = Y[r, l] + h[l] * (a0 * K[0, r, l] + a1 * K[1, r, l] + a2 * K[2, r, l]
@@ -125,15 +146,15 @@ def _accept(take, Yt, K, Y):
 
 
 @nb.njit(**JIT)
-def _error_norm(K, h, inv_scale, err):
+def _error_norm(K, w, h, inv_scale, err):
     """RMS over states of the embedded error estimate, in units of the allowed error, per lane."""
     ns = inv_scale.shape[0]
     for l in range(LANES):
         err[l] = 0.0
     for r in range(ns):
         for l in range(LANES):
-            e = h[l] * inv_scale[r, l] * (ERR[0] * K[0, r, l] + ERR[2] * K[2, r, l] + ERR[3] * K[3, r, l]
-                                          + ERR[4] * K[4, r, l] + ERR[5] * K[5, r, l] + ERR[6] * K[6, r, l])
+            e = h[l] * inv_scale[r, l] * (w[0] * K[0, r, l] + w[1] * K[1, r, l] + w[2] * K[2, r, l] + w[3] * K[3, r, l]
+                                          + w[4] * K[4, r, l] + w[5] * K[5, r, l] + w[6] * K[6, r, l])
             err[l] += e * e
     for l in range(LANES):
         err[l] = math.sqrt(err[l] / ns)
@@ -172,7 +193,7 @@ def _track_events(l, t_old, h, slot, diag, prev, open_rec, ev, n_ev):
                     v0 = prev[j, row, l]
                     ev[l, rec, col] = t_from if (entered or v0 == OUTSIDE) else max(
                         t_from, _crossing(t_old, h, v0, diag[k, row, l]))
-            if math.isnan(ev[l, rec, EV_LIFTOFF]):
+            if math.isnan(ev[l, rec, EV_LIFTOFF]) and now_in:
                 m0 = max(max(prev[j, D_IN, l], prev[j, D_SURF, l]), max(prev[j, D_EN, l], prev[j, D_EX, l]))
                 m1 = max(max(diag[k, D_IN, l], diag[k, D_SURF, l]), max(diag[k, D_EN, l], diag[k, D_EX, l]))
                 if m1 <= 0.0 and (m0 > 0.0 or entered):
@@ -186,7 +207,7 @@ def _track_events(l, t_old, h, slot, diag, prev, open_rec, ev, n_ev):
 
 @nb.njit(**DRIVER_JIT)
 def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
-                    dense_rows, out, trace, ev, n_ev, stats):
+                    dense_rows, out, trace, ev, n_ev, stats, tab, err_w, dd, n_inner, q_exp):
     """Integrate one group of L bearings from their start times to t_end.
 
     Parameters
@@ -225,6 +246,8 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
         Ball-pass records (L, max_events, N_EV), NaN where an event did not occur, and their count.
     stats : ndarray, shape (L, N_STAT)
         Accepted and rejected steps; failure flag and time of a numerical blow-up.
+    tab, err_w, dd, n_inner, q_exp
+        The embedded pair, one of METHODS.
     """
     ns = Y0.shape[0]
     L = LANES
@@ -279,19 +302,19 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
         if n_active == 0:
             break
         advance_slots(Y, P, CA, SA, slot)
-        for s in range(5):
-            _stage(Y, K, s, hs, Yt)
+        for s in range(n_inner):
+            _stage(Y, K, tab, s, hs, Yt)
             rhs(Yt, P, CA, SA, slot, K[s + 1], diag)
-        _stage(Y, K, 5, hs, Yt)  # Yt is now the 5th-order solution; K[6] its derivative (FSAL)
+        _stage(Y, K, tab, n_inner, hs, Yt)  # Yt is now the new solution; K[6] its derivative (FSAL)
         rhs(Yt, P, CA, SA, slot, K[6], diag)
-        _error_norm(K, hs, inv_scale, err)
+        _error_norm(K, err_w, hs, inv_scale, err)
         for l in range(L):
             take[l] = 0.0
             if not active[l]:
                 continue
             e = err[l]
             if e <= 1.0:
-                _dense_output(l, t[l], hs[l], k_first, grid_dt, n_grid, gi, Y, Yt, K, P, dense_rows, rc, val,
+                _dense_output(l, t[l], hs[l], k_first, grid_dt, n_grid, gi, Y, Yt, K, dd, P, dense_rows, rc, val,
                               out, trace)
                 _track_events(l, t[l], hs[l], slot, diag, prev, open_rec, ev, n_ev)
                 t[l] += hs[l]
@@ -299,14 +322,14 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
                 # PI control (Gustafsson; Hairer's DOPRI5 beta = 0.04): damps the step-size
                 # oscillation that a pure I-controller shows at the stability boundary
                 e = max(e, 1e-10)
-                fac = min(5.0, max(0.2, 0.9 * e ** -0.17 * err_old[l] ** 0.04))
+                fac = min(5.0, max(0.2, 0.9 * e ** (0.03 - q_exp) * err_old[l] ** 0.04))
                 err_old[l] = max(e, 1e-4)
                 if rejected[l]:
                     fac = min(fac, 1.0)
                 rejected[l] = False
                 stats[l, ST_ACCEPTED] += 1
             else:
-                fac = max(0.2, 0.9 * e**-0.2) if math.isfinite(e) else 0.1
+                fac = max(0.2, 0.9 * e**-q_exp) if math.isfinite(e) else 0.1
                 rejected[l] = True
                 stats[l, ST_REJECTED] += 1
             h[l] = min(hs[l] * fac, h_max[l]) if hs[l] > 0.0 else h[l]
@@ -318,7 +341,7 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
 
 
 @nb.njit(inline="always", fastmath=True, error_model="numpy")
-def _dense_output(l, t_old, h, k_first, grid_dt, n_grid, gi, Y, Yn, K, P, dense_rows, rc, val, out, trace):
+def _dense_output(l, t_old, h, k_first, grid_dt, n_grid, gi, Y, Yn, K, dd, P, dense_rows, rc, val, out, trace):
     """Write grid samples in [t_old, t_old + h] of lane l from Dormand-Prince's continuous extension.
 
     gi[l] is the next grid index to write; its time is gi[l] grid_dt.
@@ -339,8 +362,8 @@ def _dense_output(l, t_old, h, k_first, grid_dt, n_grid, gi, Y, Yn, K, P, dense_
                 rc[i, 1] = dy
                 rc[i, 2] = h * K[0, r, l] - dy
                 rc[i, 3] = dy - h * K[6, r, l] - rc[i, 2]
-                rc[i, 4] = h * (DD1 * K[0, r, l] + DD3 * K[2, r, l] + DD4 * K[3, r, l] + DD5 * K[4, r, l]
-                                + DD6 * K[5, r, l] + DD7 * K[6, r, l])
+                rc[i, 4] = h * (dd[0] * K[0, r, l] + dd[1] * K[1, r, l] + dd[2] * K[2, r, l] + dd[3] * K[3, r, l]
+                                + dd[4] * K[4, r, l] + dd[5] * K[5, r, l] + dd[6] * K[6, r, l])
             first = False
         th = (tg - t_old) / h
         for i in range(dense_rows.shape[0]):
@@ -363,7 +386,7 @@ def _dense_output(l, t_old, h, k_first, grid_dt, n_grid, gi, Y, Yn, K, P, dense_
 
 @nb.njit(parallel=True, cache=True)
 def integrate_batch(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
-                    dense_rows, out, trace, ev, n_ev, stats, n_threads):
+                    dense_rows, out, trace, ev, n_ev, stats, n_threads, tab, err_w, dd, n_inner, q_exp):
     """Run :func:`integrate_group` over consecutive groups of LANES bearings on all cores.
 
     Arrays are as in :func:`integrate_group` with the lane axis covering the whole batch (a
@@ -377,12 +400,13 @@ def integrate_batch(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
     for t in nb.prange(n_threads):
         for g in range(t, n_groups, n_threads):
             _integrate_group_slice(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt,
-                                   n_slot, dense_rows, out, trace, ev, n_ev, stats, g * LANES)
+                                   n_slot, dense_rows, out, trace, ev, n_ev, stats, g * LANES,
+                                   tab, err_w, dd, n_inner, q_exp)
 
 
 @nb.njit(cache=True)
 def _integrate_group_slice(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
-                           dense_rows, out, trace, ev, n_ev, stats, a):
+                           dense_rows, out, trace, ev, n_ev, stats, a, tab, err_w, dd, n_inner, q_exp):
     """:func:`integrate_group` on lanes a .. a + LANES of the batch arrays."""
     b = a + LANES
     # per-step counters live in the group's own arrays: written in place, neighbouring groups'
@@ -394,7 +418,7 @@ def _integrate_group_slice(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_
                     np.ascontiguousarray(SA[:, a:b]), np.ascontiguousarray(ANG[:, a:b]),
                     np.ascontiguousarray(Y0[:, a:b]), np.ascontiguousarray(inv_scale[:, a:b]),
                     k0[a:b], k_first, t_end, h_max[a:b], h_min, grid_dt, n_slot, dense_rows,
-                    out[a:b], trace[a:b], g_ev, g_n_ev, g_stats)
+                    out[a:b], trace[a:b], g_ev, g_n_ev, g_stats, tab, err_w, dd, n_inner, q_exp)
     ev[a:b] = g_ev
     n_ev[a:b] = g_n_ev
     stats[a:b] = g_stats

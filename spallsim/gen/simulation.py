@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 from scipy import fft, signal
 
-from spallsim._validate import check_range
+from spallsim._validate import check_choice, check_range
 from spallsim.gen import equations as eq
 from spallsim.gen.bearing import Bearing
 from spallsim.gen.integrate import (
@@ -26,6 +26,7 @@ from spallsim.gen.integrate import (
     EV_EXIT_IMPACT,
     EV_LIFTOFF,
     LANES,
+    METHODS,
     N_EV,
     N_STAT,
     SLOT_MARGIN_RAD,
@@ -38,10 +39,14 @@ from spallsim.gen.integrate import (
 )
 from spallsim.gen.parameters import Dynamics, Operating, OuterRaceDefect
 
-#: Default local error tolerance, relative to each state's physical scale (see ``_error_scale``).
-#: Chosen by the convergence study in tests/test_convergence.py: relative L2 error of the 48 kHz
-#: acceleration below 1e-3 on the standard case.
-DEFAULT_TOL = 1e-6
+#: Default local error tolerance per method, relative to each state's physical scale (see
+#: ``_error_scale``): relative L2 error of the 48 kHz acceleration 2.4e-4 (dp5) and 4.5e-4 (rk4) on the
+#: standard case (tests/test_convergence.py, bench/README.md).
+DEFAULT_TOL = {"dp5": 1e-6, "rk4": 2e-5}
+#: "auto": RK4(3) for defective bearings, whose signal is its impacts: there it reaches DOPRI5's
+#: accuracy with 2/3 of the evaluations per step and 1.5x the speed; DOPRI5 for healthy ones, whose
+#: small varying-compliance signal RK4's larger error would swamp (bench/README.md).
+DEFAULT_METHOD = "auto"
 H_MIN_S = 1e-11  # a step below this means the integration has blown up
 H_MAX_S = 20e-6  # stability caps the step near 8 us anyway; this bounds the dense-output span
 INTERNAL_RATE_HZ = 200e3  # dense-output grid, anti-aliased and decimated to fs_hz
@@ -128,14 +133,15 @@ class SimulationResult:
 
 
 def simulate(bearing, defect, operating, duration_s, fs_hz, *, dynamics=None, ball0_angle_deg=None,
-             traces=False, tol=DEFAULT_TOL, max_step_s=H_MAX_S) -> SimulationResult:
+             traces=False, tol=None, max_step_s=H_MAX_S, method=DEFAULT_METHOD) -> SimulationResult:
     """Simulate one bearing (see :class:`Case` and :func:`simulate_batch` for the parameters)."""
     case = Case(bearing, defect, operating, dynamics or Dynamics(), ball0_angle_deg)
-    return simulate_batch([case], duration_s, fs_hz, traces=traces, tol=tol, max_step_s=max_step_s)[0]
+    return simulate_batch([case], duration_s, fs_hz, traces=traces, tol=tol, max_step_s=max_step_s,
+                          method=method)[0]
 
 
-def simulate_batch(cases, duration_s, fs_hz, *, traces=False, tol=DEFAULT_TOL,
-                   max_step_s=H_MAX_S) -> list[SimulationResult]:
+def simulate_batch(cases, duration_s, fs_hz, *, traces=False, tol=None,
+                   max_step_s=H_MAX_S, method=DEFAULT_METHOD) -> list[SimulationResult]:
     """Simulate many bearings in one vectorised, multi-core call.
 
     Parameters
@@ -148,11 +154,15 @@ def simulate_batch(cases, duration_s, fs_hz, *, traces=False, tol=DEFAULT_TOL,
         least INTERNAL_RATE_HZ, and is anti-alias filtered (FIR, flat to 0.40 fs, stop from 0.50 fs).
     traces : bool
         Also return ball positions and contact forces on the internal grid.
-    tol : float
-        Local error tolerance relative to each state's physical scale (see ``_error_scale``).
+    tol : float, optional
+        Local error tolerance relative to each state's physical scale (see ``_error_scale``);
+        by default DEFAULT_TOL of the method.
     max_step_s : float
         Largest internal step [s]. With a huge ``tol`` every step has this length: a fixed-step
-        Dormand-Prince run, as the convergence tests use.
+        run, as the convergence tests use.
+    method : {"auto", "dp5", "rk4"}
+        Embedded pair: Dormand-Prince 5(4), classical RK4 with its 3rd-order FSAL companion (see
+        ``spallsim.gen.integrate.METHODS``), or "auto": rk4 with a defect, dp5 without.
 
     Returns
     -------
@@ -169,20 +179,24 @@ def simulate_batch(cases, duration_s, fs_hz, *, traces=False, tol=DEFAULT_TOL,
         raise ValueError("cases is empty; give at least one Case")
     duration_s = check_range("duration_s", duration_s, 0.0, 3600.0)
     fs_hz = check_range("fs_hz", fs_hz, 1000.0, 10e6, low_open=False)
-    tol = check_range("tol", tol, 0.0, 1e12)
+    if tol is not None:
+        tol = check_range("tol", tol, 0.0, 1e12)
     max_step_s = check_range("max_step_s", max_step_s, 0.0, 1e-3, high_open=False)
+    check_choice("method", method, ["auto", *METHODS])
     for c in cases:
         if not isinstance(c, Case):
             raise ValueError(f"cases must hold spallsim.gen.Case objects, got {c!r}")
     results = [None] * len(cases)
-    # One kernel call per ball count. Within it, the lanes of a group step in lockstep until the
+    # One kernel call per ball count and method. Within it, the lanes of a group step in lockstep until the
     # slowest is done, so cases of similar cost (time spent inside the defect: its length) share
     # groups; a case's result does not depend on its neighbours, only the wall time does.
-    by_balls: dict[int, list[int]] = {}
+    calls: dict[tuple, list[int]] = {}
     for i in sorted(range(len(cases)), key=lambda i: _cost_key(cases[i])):
-        by_balls.setdefault(cases[i].bearing.n_balls, []).append(i)
-    for idx in by_balls.values():
-        runs = _run_same_size([cases[i] for i in idx], duration_s, fs_hz, traces, tol, max_step_s)
+        m = method if method != "auto" else ("rk4" if cases[i].defect else "dp5")
+        calls.setdefault((cases[i].bearing.n_balls, m), []).append(i)
+    for (_, m), idx in calls.items():
+        runs = _run_same_size([cases[i] for i in idx], duration_s, fs_hz, traces,
+                              DEFAULT_TOL[m] if tol is None else tol, max_step_s, m)
         for i, r in zip(idx, runs, strict=True):
             results[i] = r
     return results
@@ -353,7 +367,7 @@ def _decimate(x: np.ndarray, m: int) -> np.ndarray:
     return fft.irfft(spec, nfft // m, axis=-1)[..., :n_out] / m
 
 
-def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s):
+def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s, method):
     """Simulate cases with one ball count in one kernel call; see :func:`simulate_batch`."""
     n, nb_ = len(cases), cases[0].bearing.n_balls
     n_out = int(round(duration_s * fs_hz))
@@ -388,7 +402,8 @@ def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s):
     stats = np.zeros((N, N_STAT))
     h_max = np.minimum(max_step_s, 0.5 * SLOT_MARGIN_RAD / np.maximum(P[eq.OMEGA], 1e-9))
     integrate_batch(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, H_MIN_S, grid_dt, n_slot,
-                    np.array(rows, dtype=np.int64), out, trace, ev, n_ev, stats, nb.get_num_threads())
+                    np.array(rows, dtype=np.int64), out, trace, ev, n_ev, stats, nb.get_num_threads(),
+                    *METHODS[method])
     for i in range(n):
         if stats[i, ST_FAILED]:
             raise FloatingPointError(
