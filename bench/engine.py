@@ -67,8 +67,10 @@ def solve_ivp_acceleration(case: Case, duration_s: float):
     Y = Y0.copy()
 
     def f(_t, y):
+        # the kernel's lane count is fixed: lanes 1.. hold copies and cost ~0.5 us of each call's ~10 us
         Y[:, 0] = y
-        ig.choose_slots(Y, P, ANG, slot)
+        ig.choose_slots(Y[:, :1], P[:, :1], ANG[:, :1], slot[:, :1])
+        slot[:, 1:] = slot[:, :1]
         eq.rhs(Y, P, CA, SA, slot, dY, diag)
         return dY[:, 0].copy()
 

@@ -126,9 +126,15 @@ def advance_slots(Y, P, CA, SA, slot):
 def _stage(Y, K, tab, s, h, out):
     """out = Y + h sum_k tab[s, k] K[k]: the input of stage s + 2 (or the new solution).
 
-    One pass over all six terms, zeros included: measured faster than a pass per non-zero term.
+    One pass over the terms, zeros included (measured faster than a pass per non-zero term),
+    but only as many as the row can use: RK4's rows end after K[3].
     """
     a0, a1, a2, a3, a4, a5 = tab[s, 0], tab[s, 1], tab[s, 2], tab[s, 3], tab[s, 4], tab[s, 5]
+    if a4 == 0.0 and a5 == 0.0:
+        for r in range(Y.shape[0]):
+            for l in range(LANES):
+                out[r, l] = Y[r, l] + h[l] * (a0 * K[0, r, l] + a1 * K[1, r, l] + a2 * K[2, r, l] + a3 * K[3, r, l])
+        return
     for r in range(Y.shape[0]):
         for l in range(LANES):
             out[r, l] = Y[r, l] + h[l] * (a0 * K[0, r, l] + a1 * K[1, r, l] + a2 * K[2, r, l]
@@ -147,14 +153,22 @@ def _accept(take, Yt, K, Y):
 
 @nb.njit(**JIT)
 def _error_norm(K, w, h, inv_scale, err):
-    """RMS over states of the embedded error estimate, in units of the allowed error, per lane."""
+    """RMS over states of the embedded error estimate, in units of the allowed error, per lane.
+
+    RK4's estimate, h (k4 - k5) / 6, weighs only K[3] and K[6]: summing just those is measured faster.
+    """
     ns = inv_scale.shape[0]
     for l in range(LANES):
         err[l] = 0.0
+    two_terms = w[0] == 0.0 and w[1] == 0.0 and w[2] == 0.0 and w[4] == 0.0 and w[5] == 0.0
     for r in range(ns):
         for l in range(LANES):
-            e = h[l] * inv_scale[r, l] * (w[0] * K[0, r, l] + w[1] * K[1, r, l] + w[2] * K[2, r, l] + w[3] * K[3, r, l]
-                                          + w[4] * K[4, r, l] + w[5] * K[5, r, l] + w[6] * K[6, r, l])
+            if two_terms:
+                e = h[l] * inv_scale[r, l] * (w[3] * K[3, r, l] + w[6] * K[6, r, l])
+            else:
+                e = h[l] * inv_scale[r, l] * (w[0] * K[0, r, l] + w[1] * K[1, r, l] + w[2] * K[2, r, l]
+                                              + w[3] * K[3, r, l] + w[4] * K[4, r, l] + w[5] * K[5, r, l]
+                                              + w[6] * K[6, r, l])
             err[l] += e * e
     for l in range(LANES):
         err[l] = math.sqrt(err[l] / ns)
