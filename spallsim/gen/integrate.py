@@ -77,6 +77,7 @@ N_EV = 6
 ST_ACCEPTED, ST_REJECTED, ST_FAILED, ST_FAIL_T = 0, 1, 2, 3
 N_STAT = 4
 
+LOG_1E_4 = math.log(1e-4)  # the PI controller's memory of the last error, floored
 SLOT_MARGIN_RAD = 0.02  # a ball this close before the entry edge already gets edge contacts
 
 
@@ -290,7 +291,7 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
     active = np.ones(L, dtype=np.bool_)
     rejected = np.zeros(L, dtype=np.bool_)
     take = np.zeros(L)
-    err_old = np.full(L, 1e-4)
+    log_err_old = np.full(L, LOG_1E_4)
     rc = np.empty((dense_rows.shape[0], 5))
     val = np.empty(dense_rows.shape[0])
 
@@ -335,9 +336,9 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
                 take[l] = 1.0
                 # PI control (Gustafsson; Hairer's DOPRI5 beta = 0.04): damps the step-size
                 # oscillation that a pure I-controller shows at the stability boundary
-                e = max(e, 1e-10)
-                fac = min(5.0, max(0.2, 0.9 * e ** (0.03 - q_exp) * err_old[l] ** 0.04))
-                err_old[l] = max(e, 1e-4)
+                log_e = math.log(max(e, 1e-10))
+                fac = min(5.0, max(0.2, 0.9 * math.exp((0.03 - q_exp) * log_e + 0.04 * log_err_old[l])))
+                log_err_old[l] = max(log_e, LOG_1E_4)
                 if rejected[l]:
                     fac = min(fac, 1.0)
                 rejected[l] = False
@@ -356,7 +357,7 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
 
 @nb.njit(inline="always", fastmath=True, error_model="numpy")
 def _dense_output(l, t_old, h, k_first, grid_dt, n_grid, gi, Y, Yn, K, dd, P, dense_rows, rc, val, out, trace):
-    """Write grid samples in [t_old, t_old + h] of lane l from Dormand-Prince's continuous extension.
+    """Write grid samples in [t_old, t_old + h] of lane l from the pair's continuous extension.
 
     gi[l] is the next grid index to write; its time is gi[l] grid_dt.
     """
@@ -376,8 +377,9 @@ def _dense_output(l, t_old, h, k_first, grid_dt, n_grid, gi, Y, Yn, K, dd, P, de
                 rc[i, 1] = dy
                 rc[i, 2] = h * K[0, r, l] - dy
                 rc[i, 3] = dy - h * K[6, r, l] - rc[i, 2]
-                rc[i, 4] = h * (dd[0] * K[0, r, l] + dd[1] * K[1, r, l] + dd[2] * K[2, r, l] + dd[3] * K[3, r, l]
-                                + dd[4] * K[4, r, l] + dd[5] * K[5, r, l] + dd[6] * K[6, r, l])
+                rc[i, 4] = 0.0 if dd[0] == 0.0 else h * (  # dd = 0: cubic Hermite
+                    dd[0] * K[0, r, l] + dd[1] * K[1, r, l] + dd[2] * K[2, r, l] + dd[3] * K[3, r, l]
+                    + dd[4] * K[4, r, l] + dd[5] * K[5, r, l] + dd[6] * K[6, r, l])
             first = False
         th = (tg - t_old) / h
         for i in range(dense_rows.shape[0]):
