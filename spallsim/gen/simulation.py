@@ -6,8 +6,8 @@ vectorised call); each case of a batch gives exactly what :func:`simulate` gives
 
 from __future__ import annotations
 
+import functools
 import math
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numba as nb
@@ -106,7 +106,8 @@ class SimulationResult:
         The resonator's acceleration y_r'' [m/s^2], anti-aliased and sampled at ``fs_hz``
         (MODEL.md: the default sensor signal).
     inner_race_acceleration_x, inner_race_acceleration_y : ndarray
-        x_in'', y_in'' [m/s^2] at ``fs_hz``.
+        x_in'', y_in'' [m/s^2] at ``fs_hz``; anti-aliased on first access (most uses never read
+        them, and their filtering was a fifth of a batch's time).
     events : pandas.DataFrame
         One row per ball pass over the defect that overlaps the window, columns ``ball, t_entry,
         t_liftoff, t_bottom, t_exit_impact, t_exit`` [s from the window's start], NaN where an event
@@ -123,13 +124,34 @@ class SimulationResult:
 
     t: np.ndarray
     acceleration: np.ndarray
-    inner_race_acceleration_x: np.ndarray
-    inner_race_acceleration_y: np.ndarray
     events: pd.DataFrame
     fs_hz: float
     case: Case
     traces: dict | None = None
     stats: dict = field(default_factory=dict)
+    _inner: _Decimated | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def inner_race_acceleration_x(self) -> np.ndarray:
+        return self._inner.get()[0]
+
+    @property
+    def inner_race_acceleration_y(self) -> np.ndarray:
+        return self._inner.get()[1]
+
+
+class _Decimated:
+    """Fine-grid channels, anti-aliased and decimated when first asked for (see ``_decimate``)."""
+
+    def __init__(self, fine: np.ndarray, m: int, start: int, n: int):
+        self._fine, self._m, self._start, self._n = fine, m, start, n
+        self._coarse = None
+
+    def get(self) -> np.ndarray:
+        if self._coarse is None:
+            self._coarse = _decimate(self._fine, self._m)[..., self._start:self._start + self._n]
+            self._fine = None
+        return self._coarse
 
 
 def simulate(bearing, defect, operating, duration_s, fs_hz, *, dynamics=None, ball0_angle_deg=None,
@@ -356,15 +378,21 @@ def _decimate(x: np.ndarray, m: int) -> np.ndarray:
     signal, the filter's response, and an inverse FFT of only the output band. What that leaves out
     (the aliases of the band above 0.5 fs_out) is the filter's stopband, more than 80 dB down.
     """
+    nfft, response = _aa_response(x.shape[-1], m)
+    workers = nb.get_num_threads()
+    spec = fft.rfft(x.astype(np.float64), nfft, axis=-1, workers=workers)[..., :response.size] * response
+    return fft.irfft(spec, nfft // m, axis=-1, workers=workers)[..., :x.shape[-1] // m] / m
+
+
+@functools.lru_cache(maxsize=8)
+def _aa_response(n: int, m: int) -> tuple[int, np.ndarray]:
+    """FFT length (no wrap-around, a multiple of 2m) and the filter's response over the output band."""
     h = signal.firwin(110 * m + 1, 0.9 / m, window=("kaiser", 8.0))
-    n, half = x.shape[-1], len(h) // 2
-    n_out = n // m
-    nfft = 2 * m * fft.next_fast_len(-(-(n + half) // (2 * m)), real=True)  # no wrap-around, m | nfft
+    half = len(h) // 2
+    nfft = 2 * m * fft.next_fast_len(-(-(n + half) // (2 * m)), real=True)
     hc = np.zeros(nfft)
     hc[:half + 1], hc[-half:] = h[half:], h[:half]  # centred: zero delay
-    spec = fft.rfft(x.astype(np.float64), nfft, axis=-1)[..., :nfft // (2 * m) + 1]
-    spec *= fft.rfft(hc)[:nfft // (2 * m) + 1]
-    return fft.irfft(spec, nfft // m, axis=-1)[..., :n_out] / m
+    return nfft, fft.rfft(hc)[:nfft // (2 * m) + 1]
 
 
 def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s, method):
@@ -410,12 +438,10 @@ def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s, method):
                 f"integration blew up at t={stats[i, ST_FAIL_T]:.6g} s for case {i}: {cases[i].describe()}")
     # the filter sees the same span [-n_lead, n_out + n_lead) output samples for every case
     lead = -n_lead * m - k_first
-    # one case at a time (float64 filtering without a batch-sized copy), on all cores: the FFTs
-    # release the GIL
-    with ThreadPoolExecutor(nb.get_num_threads()) as pool:
-        coarse = list(pool.map(
-            lambda i: _decimate(out[i, :, lead:lead + (n_out + 2 * n_lead) * m], m)[:, n_lead:n_lead + n_out],
-            range(n)))
+    span = slice(lead, lead + (n_out + 2 * n_lead) * m)
+    # a group of cases at a time: float64 filtering without a batch-sized copy, FFTs on all cores
+    acc = np.concatenate([_decimate(out[a:min(a + LANES, n), 0, span], m)[:, n_lead:n_lead + n_out]
+                          for a in range(0, n, LANES)])
     t = np.arange(n_out) / fs_hz
     results = []
     for i, case in enumerate(cases):
@@ -425,9 +451,8 @@ def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s, method):
         tr = _traces(trace[i, :, start:], P[:, i:i + 1], CA[:, i:i + 1], SA[:, i:i + 1], ANG[:, i:i + 1], n_slot,
                      k0[i], grid_dt) if traces else None
         results.append(SimulationResult(
-            t=t, acceleration=coarse[i][0], inner_race_acceleration_x=coarse[i][1],
-            inner_race_acceleration_y=coarse[i][2], events=_events_frame(ev[i, :n_ev[i]], duration_s),
-            fs_hz=fs_hz, case=case, traces=tr, stats=st))
+            t=t, acceleration=acc[i], events=_events_frame(ev[i, :n_ev[i]], duration_s), fs_hz=fs_hz, case=case,
+            traces=tr, stats=st, _inner=_Decimated(out[i, 1:, span].copy(), m, n_lead, n_out)))
     return results
 
 
