@@ -1,12 +1,13 @@
-"""Adaptive Dormand-Prince 5(4) integration of many bearings at once, with dense output and events.
+"""Adaptive embedded Runge-Kutta integration of many bearings at once, with dense output and events.
 
-Why this design: the contacts make the system stiff (ball modes at 30-70 kHz), but they change only
-while a ball passes the defect. A fixed step must be small everywhere; an embedded pair takes
-small steps only around entry, impacts and exit, and stability-limited larger ones between.
-Each lane of a group keeps its *own* time and step size, so one lane's impact does not slow the
-others, while the arithmetic of all lanes still runs side by side in SIMD registers. Samples on a
-uniform fine grid come from the method's 4th-order continuous extension (Hairer, Norsett & Wanner,
-"Solving ODEs I", sec. II.6), never from the internal steps.
+Why this design: the contacts make the system stiff (the balls' radial contact modes at 50-90 kHz),
+but they change fast only while a ball passes the defect. A fixed step must be small everywhere; an
+embedded pair takes small steps only around entry, impacts and exit, and stability-limited larger
+ones between. Each lane of a group keeps its *own* time and step size, so one lane's impact does
+not slow the others, while the arithmetic of all lanes still runs side by side in SIMD registers.
+Samples on a uniform fine grid come from the pair's continuous extension (Hairer, Norsett & Wanner,
+"Solving ODEs I", sec. II.6), never from the internal steps. Two pairs share the driver
+(``METHODS``): Dormand-Prince 5(4) and classical RK4 with its FSAL 3rd-order companion.
 """
 
 from __future__ import annotations
@@ -41,7 +42,8 @@ DRIVER_JIT = dict(fastmath={"contract", "arcp", "nsz", "reassoc"}, error_model="
 # An embedded explicit pair, as arrays the driver reads: TAB row s (s < n_inner) gives stage s + 2
 # from K[0..5], row n_inner the propagated solution; ERR weights K[0..6] (K[6] = f(new solution),
 # reused as the next K[0]) for the error estimate; DD the continuous extension (zeros: the cubic
-# Hermite interpolant); EXP the controller's exponent, 1 / (order of the estimate + 1).
+# Hermite interpolant); n_inner the stages between; q_exp the controller's exponent,
+# 1 / (order of the estimate + 1).
 #
 # Dormand-Prince 5(4) (Hairer, Norsett & Wanner, DOPRI5), 6 evaluations per step, 4th-order dense output.
 DP5_TAB = np.array([
