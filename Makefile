@@ -10,7 +10,7 @@ OUT ?= demo-out
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -c constraints.txt -e '.[plot,dev]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[plot,dev,ml,dist]'
 	touch $(STAMP)
 
 demo: $(STAMP)

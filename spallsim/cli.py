@@ -45,6 +45,20 @@ def _build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", type=Path, required=True, help="output .parquet file")
     sim.add_argument("--plot", type=Path, help="also save a .png of the acceleration with the events marked")
     sim.add_argument("--healthy", action="store_true", help="no defect (omit --length-mm and --depth-mm)")
+    gen = sub.add_parser("generate", help="generate a labelled corpus from a spec into Parquet shards")
+    gen.add_argument("spec", nargs="?", type=Path, help="corpus spec (.toml); or --preset")
+    gen.add_argument("--preset", help="a spec shipped with spallsim: quick, size_regression, detection")
+    gen.add_argument("--out", type=Path, required=True, help="output folder (Hugging Face layout)")
+    gen.add_argument("--workers", type=int, help="parallel worker processes (default: all cores)")
+    gen.add_argument("--scheduler", default="local", help="local (processes), dask (a LocalCluster), or an address")
+    gen.add_argument("--resume", action="store_true", help="finish an interrupted run of the same spec")
+    gen.add_argument("--overwrite", action="store_true", help="replace an existing corpus")
+    gen.add_argument("--background", type=Path, help="healthy recording (.mat) for background_gain > 0")
+    gen.add_argument("--no-clean", action="store_true", help="do not store the clean engine signal")
+    gen.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ins = sub.add_parser("inspect", help="summarise a corpus and plot one window per class")
+    ins.add_argument("corpus", type=Path, help="corpus folder")
+    ins.add_argument("--plots", type=Path, help="folder for <class>.png (default CORPUS/plots)")
     rep = sub.add_parser("reproduce", help="reproduce a published result")
     rep.add_argument("target", choices=["paper"], help="paper: Moazen-Ahmadi & Howard (2013), Figs. 5 and 7")
     rep.add_argument("--out", type=Path, required=True, help="output folder")
@@ -136,6 +150,38 @@ def _simulate(args) -> None:
     print(f"{args.out}: {result.t.size} samples at {args.fs_hz:g} Hz, {len(result.events)} ball passes")
 
 
+def _generate(args) -> None:
+    from spallsim.gen import corpus, spec
+
+    if (args.spec is None) == (args.preset is None):
+        raise ValueError("give a spec file or --preset NAME (one of them)")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"workers={args.workers!r} is out of range; valid range is integers >= 1")
+    if args.background is not None and not args.background.is_file():
+        raise ValueError(f"background={str(args.background)!r} does not exist")
+    sp = spec.load_preset(args.preset) if args.preset else spec.load_spec(_read_spec(args.spec))
+    manifest = corpus.generate(sp, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                               overwrite=args.overwrite, progress=not args.no_progress, with_clean=not args.no_clean,
+                               background_path=args.background)
+    print(f"{args.out}: {manifest['n_samples']} windows in {len(manifest['shards'])} shards "
+          f"({manifest['generation_seconds']:.1f} s)")
+
+
+def _read_spec(path: Path) -> str:
+    if not path.is_file():
+        raise ValueError(f"spec={str(path)!r} does not exist")
+    return path.read_text()
+
+
+def _inspect(args) -> None:
+    from spallsim.datasets import inspect
+
+    print(inspect.label_summary(args.corpus).to_string())
+    reproduce.check_plotting()
+    for path in inspect.plot_classes(args.corpus, args.plots or args.corpus / "plots"):
+        print(f"wrote {path}")
+
+
 def _reproduce(args) -> None:
     for line in reproduce.summary(reproduce.reproduce_paper(args.out)):
         print(line)
@@ -156,9 +202,11 @@ def main(argv=None) -> int:
     """
     try:
         args = _build_parser().parse_args(argv)
-        {"simulate": _simulate, "reproduce": _reproduce}[args.command](args)
+        {"simulate": _simulate, "generate": _generate, "inspect": _inspect,
+         "reproduce": _reproduce}[args.command](args)
     except (ValueError, FloatingPointError, reproduce.PlotExtraMissing) as exc:
-        print(f"spallsim: error: {exc}".replace("\n", " "), file=sys.stderr)
+        for line in str(exc).splitlines() or [""]:  # a spec reports each bad field on its own line
+            print(f"spallsim: error: {line}", file=sys.stderr)
         return 2
     except SystemExit as exc:  # --help and --version
         return exc.code if isinstance(exc.code, int) else 0

@@ -60,7 +60,7 @@ def _agg():
     return Figure, FigureCanvasAgg
 
 
-def _figure(**kwargs):
+def new_figure(**kwargs):
     """A matplotlib Figure on its own Agg canvas."""
     figure_cls, canvas_cls = _agg()
     fig = figure_cls(layout="constrained", **kwargs)
@@ -68,7 +68,7 @@ def _figure(**kwargs):
     return fig
 
 
-def _save(fig, path) -> None:
+def save_figure(fig, path) -> None:
     with atomic_output(path) as tmp:
         fig.savefig(tmp, format="png", dpi=130)
 
@@ -278,7 +278,7 @@ def plot_pass(result, analysis: dict, path, *, neighbours: bool = False, title: 
     times = analysis["times_s"]
     span = times["exit"] - times["entry"]
     t0, t1 = times["entry"] - max(0.15 * span, 2e-4), times["exit"] + max(0.15 * span, 2e-4)
-    fig = _figure(figsize=(9, 10 if neighbours else 8))
+    fig = new_figure(figsize=(9, 10 if neighbours else 8))
     axes = fig.subplots(4 if neighbours else 3, 1, sharex=True)
     n = np.arange(result.t.size)
     sel = (result.t >= t0) & (result.t <= t1)
@@ -315,7 +315,7 @@ def plot_pass(result, analysis: dict, path, *, neighbours: bool = False, title: 
     axes[-1].set_xlabel(f"sample at {fs / 1e3:g} kHz (from the window start)")
     fig.legend(handles=handles, loc="outside lower center", ncols=2, fontsize=8)
     fig.suptitle(title, fontsize=10)
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_run(result, path) -> None:
@@ -327,7 +327,7 @@ def plot_run(result, path) -> None:
     path : str or os.PathLike
         PNG file, written atomically.
     """
-    fig = _figure(figsize=(10, 4))
+    fig = new_figure(figsize=(10, 4))
     ax = fig.subplots()
     ax.plot(result.t * 1e3, result.acceleration, color="k", lw=0.6)
     for key in ("entry", "exit_impact"):
@@ -339,7 +339,7 @@ def plot_run(result, path) -> None:
     ax.set_ylabel("sensor acceleration [m/s$^2$]")
     ax.set_title(result.case.describe(), fontsize=9)
     ax.legend(loc="upper right", fontsize=8)
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 # --- the paper's table ---------------------------------------------------------------------------

@@ -1,5 +1,15 @@
-"""Writing simulated data to disk: Parquet tables and other outputs, always atomically."""
+"""Corpus data: the shard schema, atomic writers, readers (pyarrow, pandas, torch), real recordings."""
 
+from spallsim.datasets.readers import load, load_arrays, open_dataset, shard_files, signal_matrix
 from spallsim.datasets.writer import atomic_output, write_table_atomic
 
-__all__ = ["atomic_output", "write_table_atomic"]
+__all__ = ["TorchWindows", "atomic_output", "load", "load_arrays", "open_dataset", "shard_files", "signal_matrix",
+           "write_table_atomic"]
+
+
+def __getattr__(name):
+    # torch is an optional extra: imported only when TorchWindows is asked for
+    if name == "TorchWindows":
+        from spallsim.datasets.torch_windows import TorchWindows
+        return TorchWindows
+    raise AttributeError(f"module 'spallsim.datasets' has no attribute {name!r}")

@@ -12,6 +12,7 @@ import secrets
 from pathlib import Path
 
 import pyarrow as pa
+import pyarrow.fs  # noqa: F401  (pa.fs)
 import pyarrow.parquet as pq
 
 
@@ -46,7 +47,7 @@ def atomic_output(path):
         tmp.unlink(missing_ok=True)
 
 
-def write_table_atomic(table: pa.Table, path, *, compression: str = "zstd") -> Path:
+def write_table_atomic(table: pa.Table, path, *, filesystem=None, compression: str = "zstd", **parquet_options):
     """Write ``table`` to ``path`` as Parquet, atomically.
 
     Parameters
@@ -55,14 +56,29 @@ def write_table_atomic(table: pa.Table, path, *, compression: str = "zstd") -> P
         Data, with any schema metadata it should carry.
     path : str or os.PathLike
         Target file; its folder must exist. An existing file is replaced.
+    filesystem : pyarrow.fs.FileSystem, optional
+        Where ``path`` lives (a cluster's shared or object store); by default the local disk, with
+        an fsync before the rename. Elsewhere the temporary file is moved with ``filesystem.move``.
     compression : str
         Parquet codec.
+    **parquet_options
+        Passed to :func:`pyarrow.parquet.write_table` (row group size, byte-stream split, ...).
 
     Returns
     -------
-    pathlib.Path
+    str or pathlib.Path
         ``path``.
     """
-    with atomic_output(path) as tmp:
-        pq.write_table(table, tmp, compression=compression)
-    return Path(path)
+    if filesystem is None:
+        with atomic_output(path) as tmp:
+            pq.write_table(table, tmp, compression=compression, **parquet_options)
+        return Path(path)
+    folder, name = str(path).rsplit("/", 1)
+    tmp = f"{folder}/.{name}.{secrets.token_hex(4)}.tmp"
+    try:
+        pq.write_table(table, tmp, filesystem=filesystem, compression=compression, **parquet_options)
+        filesystem.move(tmp, str(path))
+    finally:
+        if filesystem.get_file_info(tmp).type != pa.fs.FileType.NotFound:
+            filesystem.delete_file(tmp)
+    return path

@@ -69,6 +69,11 @@ class Case:
     ball0_angle_deg : float, optional
         Angle of ball 0 from the load-zone centre at t = 0 [deg]. By default ball 0 starts half a
         ball spacing before the defect centre, so that the window opens between two passes.
+    cage_slip : float
+        Fraction by which the cage lags its kinematic speed (real cages slip 1-2 %) [-].
+    ball_offsets_deg : tuple of float, optional
+        Per-ball angular offsets from even spacing [deg], at most a quarter spacing: with slip they
+        make successive passes unevenly spaced, so the fault signal is cyclostationary, not periodic.
     """
 
     bearing: Bearing
@@ -76,6 +81,8 @@ class Case:
     operating: Operating
     dynamics: Dynamics = field(default_factory=Dynamics)
     ball0_angle_deg: float | None = None
+    cage_slip: float = 0.0
+    ball_offsets_deg: tuple | None = None
 
     def __post_init__(self):
         if not isinstance(self.bearing, Bearing):
@@ -86,6 +93,14 @@ class Case:
             self.defect.check_fits(self.bearing)
         if self.ball0_angle_deg is not None:
             check_range("ball0_angle_deg", self.ball0_angle_deg, -360.0, 360.0, low_open=False, high_open=False)
+        check_range("cage_slip", self.cage_slip, 0.0, 0.2, low_open=False)
+        if self.ball_offsets_deg is not None:
+            if len(self.ball_offsets_deg) != self.bearing.n_balls:
+                raise ValueError(f"ball_offsets_deg has {len(self.ball_offsets_deg)} values; the bearing has "
+                                 f"n_balls={self.bearing.n_balls}")
+            quarter = 90.0 / self.bearing.n_balls
+            for v in self.ball_offsets_deg:
+                check_range("ball_offsets_deg", v, -quarter, quarter)
 
     def describe(self) -> str:
         d = self.defect
@@ -244,7 +259,7 @@ def _case_columns(case: Case):
     p[eq.R_B], p[eq.R_I], p[eq.R_O] = b.r_ball_m, b.r_inner_m, b.r_outer_m
     p[eq.RHO_NOM] = b.r_outer_m - b.r_ball_m
     p[eq.LOAD], p[eq.GRAV] = op.load_n, dyn.gravity_m_s2
-    p[eq.OMEGA] = b.cage_speed_rad_s(op.rpm)
+    p[eq.OMEGA] = b.cage_speed_rad_s(op.rpm) * (1.0 - case.cage_slip)
     centre = math.radians(-90.0 + (d.angle_deg if d else 0.0))
     half = 0.5 * d.length_mm * 1e-3 / b.r_outer_m if d else 0.0
     p[eq.DEPTH] = d.depth_mm * 1e-3 if d else 0.0
@@ -253,7 +268,7 @@ def _case_columns(case: Case):
     spacing = 2 * math.pi / b.n_balls
     ball0 = (centre - 0.5 * spacing if case.ball0_angle_deg is None
              else math.radians(-90.0 + case.ball0_angle_deg))
-    ang = spacing * np.arange(b.n_balls)
+    ang = spacing * np.arange(b.n_balls) + np.radians(case.ball_offsets_deg or 0.0)
     n_slot = int((2 * half + SLOT_MARGIN_RAD) // spacing) + 1
     return p, ang, ball0, n_slot
 

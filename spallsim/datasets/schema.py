@@ -1,0 +1,91 @@
+"""The shard schema: one row per window, the signal as a fixed-size list, labels beside it.
+
+Column names are an interface (readers, models and the benchmark rely on them); see
+:data:`LABEL_COLUMNS` and :func:`corpus_schema`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import numpy as np
+import pyarrow as pa
+
+#: Ground-truth ball passes inside a window, times in seconds from the window's start (NaN: the event
+#: did not occur or fell outside the simulated interval).
+EVENT_TYPE = pa.list_(pa.struct([
+    ("ball", pa.int32()), ("t_entry", pa.float64()), ("t_liftoff", pa.float64()), ("t_bottom", pa.float64()),
+    ("t_exit_impact", pa.float64()), ("t_exit", pa.float64()),
+]))
+
+#: Scalar label columns with their Arrow types and units (the dataset card lists them).
+LABEL_COLUMNS = {
+    "sample_id": (pa.int64(), "-", "index in the corpus plan; regenerate(DIR, sample_id) rebuilds the row"),
+    "split": (pa.string(), "-", "train, validation or test"),
+    "fs_hz": (pa.float64(), "Hz", "sampling rate of signal"),
+    "duration_s": (pa.float64(), "s", "window length"),
+    "rpm": (pa.float64(), "rev/min", "shaft speed"),
+    "load_n": (pa.float64(), "N", "radial load on the shaft"),
+    "fault": (pa.string(), "-", "healthy or outer_race"),
+    "defect_length_mm": (pa.float64(), "mm", "defect length along the rolling direction (NaN if healthy)"),
+    "defect_depth_mm": (pa.float64(), "mm", "defect depth (NaN if healthy)"),
+    "defect_angle_deg": (pa.float64(), "deg", "defect centre from the load-zone centre (NaN if healthy)"),
+    "snr_db": (pa.float64(), "dB", "broadband signal-to-noise ratio (definition in the card)"),
+    "bearing": (pa.string(), "-", "catalog name"),
+    "n_balls": (pa.int32(), "-", "number of balls"),
+    "ball_diameter_mm": (pa.float64(), "mm", "ball diameter"),
+    "pitch_diameter_mm": (pa.float64(), "mm", "pitch diameter"),
+    "contact_angle_deg": (pa.float64(), "deg", "nominal contact angle"),
+    "shaft_hz": (pa.float64(), "Hz", "shaft frequency rpm / 60"),
+    "bpfo_hz": (pa.float64(), "Hz", "kinematic ball-pass frequency, outer race (no slip)"),
+    "bpfi_hz": (pa.float64(), "Hz", "kinematic ball-pass frequency, inner race (no slip)"),
+    "bsf_hz": (pa.float64(), "Hz", "ball spin frequency (once per revolution)"),
+    "ftf_hz": (pa.float64(), "Hz", "fundamental train (cage) frequency (no slip)"),
+    "cage_slip": (pa.float64(), "-", "fraction the cage lags its kinematic speed"),
+    "ball0_angle_deg": (pa.float64(), "deg", "angle of ball 0 from the load-zone centre at the window start"),
+    "seed_entropy": (pa.string(), "-", "root seed (decimal): SeedSequence(seed_entropy, spawn_key=(sample_id,))"),
+}
+
+
+def corpus_schema(n_samples: int, sensor_columns, with_clean: bool, metadata: dict) -> pa.Schema:
+    """Arrow schema of a shard.
+
+    Parameters
+    ----------
+    n_samples : int
+        Samples per window (the fixed size of ``signal``).
+    sensor_columns : iterable of str
+        Sensor and interference parameters, one float64 column each (units in their names).
+    with_clean : bool
+        Also store ``clean``, the engine's acceleration before the sensor chain [g].
+    metadata : dict
+        Provenance, stored as JSON under the schema metadata key ``spallsim``.
+    """
+    window = pa.list_(pa.float32(), n_samples)
+    fields = [pa.field("signal", window)] + ([pa.field("clean", window)] if with_clean else [])
+    fields += [pa.field(name, typ) for name, (typ, _, _) in LABEL_COLUMNS.items()]
+    fields += [pa.field(name, pa.float64()) for name in sensor_columns]
+    fields.append(pa.field("events", EVENT_TYPE))
+    return pa.schema(fields, metadata={"spallsim": json.dumps(metadata, sort_keys=True)})
+
+
+def rows_to_table(rows: list[dict], schema: pa.Schema) -> pa.Table:
+    """A table from row dicts whose ``signal``/``clean`` are float32 arrays of the window length."""
+    columns = {}
+    for field in schema:
+        values = [r[field.name] for r in rows]
+        if pa.types.is_fixed_size_list(field.type):
+            flat = pa.array(np.concatenate(values).astype(np.float32), pa.float32())
+            columns[field.name] = pa.FixedSizeListArray.from_arrays(flat, field.type.list_size)
+        else:
+            columns[field.name] = pa.array(values, field.type)
+    return pa.Table.from_pydict(columns, schema=schema)
+
+
+def content_checksum(table: pa.Table) -> str:
+    """SHA-256 of the table's data and schema in Arrow IPC form: independent of Parquet encoding."""
+    sink = pa.BufferOutputStream()
+    with pa.ipc.new_stream(sink, table.schema) as writer:
+        writer.write_table(table.combine_chunks())
+    return hashlib.sha256(sink.getvalue().to_pybytes()).hexdigest()

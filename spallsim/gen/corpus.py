@@ -1,0 +1,392 @@
+"""Corpus generation: spec -> engine -> sensor chain -> labelled Parquet shards (Hugging Face layout).
+
+Every sample is a pure function of the spec and its ``sample_id``: its parameters come from the
+spec's plan (one SeedSequence child per sample), its cage phase, slip and noise from a second
+stream of the same child. Shards are slices of the plan, so the corpus is identical whatever the
+worker count or scheduler, ``--resume`` finishes exactly what an uninterrupted run would have
+written, and :func:`regenerate` rebuilds one row on its own.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import shutil
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+
+from spallsim import __version__
+from spallsim.datasets.schema import LABEL_COLUMNS, content_checksum, corpus_schema, rows_to_table
+from spallsim.datasets.writer import write_table_atomic
+from spallsim.gen import sensor
+from spallsim.gen.bearing import Bearing
+from spallsim.gen.parameters import Operating, OuterRaceDefect
+from spallsim.gen.simulation import Case, simulate_batch
+from spallsim.gen.spec import CorpusSpec, load_spec
+
+G = 9.80665  # standard gravity [m/s^2]: signals are stored in g, as accelerometers (and CWRU) give them
+ROW_GROUP_ROWS = 32  # a row group is a few MB: random access reads little beyond the rows it needs
+SLIP_RANGE = (0.01, 0.02)  # cage slip of real bearings, drawn per sample unless the spec fixes it
+
+
+def sensor_columns(plan: pd.DataFrame) -> list[str]:
+    """Plan columns that are sensor-chain parameters (fields of :class:`sensor.SensorParams`)."""
+    names = {f.name for f in dataclasses.fields(sensor.SensorParams)}
+    return [c for c in plan.columns if c in names]
+
+
+def _extra_columns(sensor_names) -> list[str]:
+    """Sensor parameters stored as their own columns (``snr_db`` is already a label column)."""
+    return [c for c in sensor_names if c not in LABEL_COLUMNS]
+
+
+def shard_tasks(plan: pd.DataFrame, shard_size: int) -> list[tuple[str, pd.DataFrame]]:
+    """(relative path, rows) per shard: ``data/{split}-{i:05d}-of-{n:05d}.parquet``, rows in plan order."""
+    tasks = []
+    for split, rows in plan.groupby("split", sort=True):
+        n = math.ceil(len(rows) / shard_size)
+        for i in range(n):
+            tasks.append((f"data/{split}-{i:05d}-of-{n:05d}.parquet", rows.iloc[i * shard_size:(i + 1) * shard_size]))
+    return tasks
+
+
+def _generation_rng(row) -> np.random.Generator:
+    """The sample's second stream (the plan used the first): cage phase, slip, noise."""
+    seq = np.random.SeedSequence(int(row["seed_entropy"]), spawn_key=(int(row["sample_id"]), 1))
+    return np.random.default_rng(seq)
+
+
+def _case(row, rng: np.random.Generator) -> Case:
+    bearing = Bearing.from_catalog(row["bearing"])
+    defect = None if row["fault"] == "healthy" else OuterRaceDefect(
+        row["defect_length_mm"], row["defect_depth_mm"], row["defect_angle_deg"])
+    slip = row["cage_slip"] if "cage_slip" in row and np.isfinite(row["cage_slip"]) else rng.uniform(*SLIP_RANGE)
+    # per-ball offsets of the order of the slip: successive passes are unevenly spaced
+    offsets = rng.uniform(-1.0, 1.0, bearing.n_balls) * slip * 360.0 / bearing.n_balls
+    return Case(bearing, defect, Operating(row["rpm"], row["load_n"]), ball0_angle_deg=rng.uniform(-180.0, 180.0),
+                cage_slip=float(slip), ball_offsets_deg=tuple(offsets))
+
+
+def simulate_rows(rows: pd.DataFrame, sensor_names, with_clean: bool, background=None) -> list[dict]:
+    """Simulate the plan rows (one engine batch) and pass each through its sensor chain.
+
+    Returns one dict per row with every schema column (``signal`` and ``clean`` in g).
+    """
+    records = [r for _, r in rows.iterrows()]
+    rngs = [_generation_rng(r) for r in records]
+    cases = [_case(r, g) for r, g in zip(records, rngs, strict=True)]
+    duration_s, fs_hz = float(records[0]["duration_s"]), float(records[0]["fs_hz"])
+    results = simulate_batch(cases, duration_s, fs_hz)
+    out = []
+    for r, rng, case, res in zip(records, rngs, cases, results, strict=True):
+        ff = case.bearing.fault_frequencies(case.operating.rpm)
+        params = sensor.SensorParams(**{k: float(r[k]) for k in sensor_names})
+        signal, _ = sensor.measure(res.acceleration, fs_hz, ff.shaft_hz, params, rng, background)
+        b = case.bearing
+        row = {
+            "signal": np.asarray(signal, np.float32), "sample_id": int(r["sample_id"]), "split": r["split"],
+            "fs_hz": fs_hz, "duration_s": duration_s, "rpm": case.operating.rpm, "load_n": case.operating.load_n,
+            "fault": r["fault"], "snr_db": params.snr_db, "bearing": b.name, "n_balls": b.n_balls,
+            "ball_diameter_mm": b.ball_diameter_mm, "pitch_diameter_mm": b.pitch_diameter_mm,
+            "contact_angle_deg": b.contact_angle_deg, "shaft_hz": ff.shaft_hz, "bpfo_hz": ff.bpfo_hz,
+            "bpfi_hz": ff.bpfi_hz, "bsf_hz": ff.bsf_hz, "ftf_hz": ff.ftf_hz, "cage_slip": case.cage_slip,
+            "ball0_angle_deg": case.ball0_angle_deg, "seed_entropy": str(int(r["seed_entropy"])),
+            "events": [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in e.items()}
+                       for e in res.events.to_dict("records")],
+        }
+        d = case.defect
+        row.update(defect_length_mm=d.length_mm if d else math.nan, defect_depth_mm=d.depth_mm if d else math.nan,
+                   defect_angle_deg=d.angle_deg if d else math.nan)
+        row.update({k: float(r[k]) for k in sensor_names})
+        if with_clean:
+            row["clean"] = (res.acceleration / G).astype(np.float32)
+        out.append(row)
+    return out
+
+
+def _provenance(spec: CorpusSpec, with_clean: bool, background_name) -> dict:
+    return {"spallsim_version": __version__, "spec_toml": spec.to_toml(), "root_seed": spec.root_seed,
+            "with_clean": with_clean, "background": background_name}
+
+
+def _write_shard(spec_toml: str, relpath: str, rows: pd.DataFrame, out_dir: str, with_clean: bool,
+                 background_path) -> tuple[str, int, str]:
+    """Simulate one shard and write it atomically; runs in a worker (any process, any machine)."""
+    numba.set_num_threads(1)  # the workers are the parallelism; one engine thread each
+    spec = load_spec(spec_toml)
+    background = None
+    if background_path:
+        from spallsim.datasets.cwru import read_cwru_recording
+        sig, fs, _ = read_cwru_recording(background_path)
+        background = (sig, fs)
+    names = sensor_columns(rows)
+    table = rows_to_table(simulate_rows(rows, names, with_clean, background),
+                          corpus_schema(round(spec.window.duration_s * spec.window.fs_hz), _extra_columns(names),
+                                        with_clean,
+                                        _provenance(spec, with_clean, _name(background_path))))
+    return relpath, table.num_rows, _write_table(table, out_dir, relpath)
+
+
+def _name(path) -> str | None:
+    return Path(path).name if path else None
+
+
+def _float_leaves(schema) -> tuple[list[str], list[str]]:
+    """Parquet leaf paths of the float columns (for byte-stream split) and the string columns."""
+    import pyarrow as pa
+
+    floats, strings = [], []
+    for f in schema:
+        if pa.types.is_floating(f.type):
+            floats.append(f.name)
+        elif pa.types.is_fixed_size_list(f.type):
+            floats.append(f"{f.name}.list.element")
+        elif pa.types.is_list(f.type):
+            floats += [f"{f.name}.list.element.{g.name}" for g in f.type.value_type if pa.types.is_floating(g.type)]
+        elif pa.types.is_string(f.type):
+            strings.append(f.name)
+    return floats, strings
+
+
+def _write_table(table, out_dir: str, relpath: str) -> str:
+    """Write a shard: zstd, byte-stream-split floats (signals compress better), dictionaries for strings
+    only, small row groups for random access. Returns the content checksum of the written file."""
+    floats, strings = _float_leaves(table.schema)
+    options = dict(use_byte_stream_split=floats, use_dictionary=strings, row_group_size=ROW_GROUP_ROWS)
+    if "://" in out_dir:  # a cluster's shared store: through a pyarrow filesystem
+        from pyarrow import fs
+        filesystem, root = fs.FileSystem.from_uri(out_dir)
+        path = write_table_atomic(table, f"{root}/{relpath}", filesystem=filesystem, **options)
+        return content_checksum(pq.read_table(path, filesystem=filesystem))
+    path = write_table_atomic(table, Path(out_dir) / relpath, **options)
+    return content_checksum(pq.read_table(path))  # what is on disk, as --resume will read it
+
+
+def _check_out_dir(out: Path, resume: bool, overwrite: bool) -> None:
+    """Refuse, before any work, an output folder the options do not allow writing into."""
+    if resume and overwrite:
+        raise ValueError("--resume and --overwrite exclude each other; give one")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out={str(out)!r} is a file; give a folder")
+    if not out.parent.is_dir():
+        raise ValueError(f"out={str(out)!r}: folder {str(out.parent)!r} does not exist")
+    filled = out.is_dir() and any(out.iterdir())
+    if filled and not (resume or overwrite):
+        raise ValueError(f"out={str(out)!r} is not empty; pass --resume to finish it or --overwrite to replace it")
+    if filled and resume and not (out / "spec.toml").exists():
+        raise ValueError(f"out={str(out)!r} holds no spallsim corpus to resume (no spec.toml)")
+
+
+def _run(todo, spec_toml, out_dir, with_clean, background_path, *, workers, scheduler, progress, total, already):
+    """Run the shard tasks locally or on Dask; yield nothing, return [(relpath, rows, checksum)]."""
+    from tqdm.auto import tqdm
+
+    args = [(spec_toml, rel, rows, out_dir, with_clean, background_path) for rel, rows in todo]
+    bar = tqdm(total=total, initial=already, unit="sample", disable=not progress, smoothing=0.1)
+    results = []
+    try:
+        for res in _execute(args, workers or default_workers(), scheduler):
+            results.append(res)
+            bar.update(res[1])
+    finally:
+        bar.close()
+    return results
+
+
+def _execute(args, workers: int, scheduler: str):
+    """Results of ``_write_shard(*a)`` for each ``a``, in completion order."""
+    if scheduler == "local" and workers == 1:
+        threads = numba.get_num_threads()
+        try:
+            yield from (_write_shard(*a) for a in args)
+        finally:
+            numba.set_num_threads(threads)
+        return
+    if scheduler == "local":
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        # spawn, not fork: a forked numba thread pool can deadlock
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            yield from (f.result() for f in as_completed([pool.submit(_write_shard, *a) for a in args]))
+        return
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True) if scheduler == "dask" else None
+    with Client(cluster if cluster is not None else scheduler) as client:
+        futures = [client.submit(_write_shard, *a, pure=False) for a in args]
+        yield from (f.result() for f in as_completed(futures))
+    if cluster is not None:
+        cluster.close()
+
+
+def generate(spec: CorpusSpec, out_dir, *, workers: int | None = None, scheduler: str = "local",
+             resume: bool = False, overwrite: bool = False, progress: bool = True, with_clean: bool = True,
+             background_path=None) -> dict:
+    """Generate the corpus of ``spec`` into ``out_dir``.
+
+    Parameters
+    ----------
+    spec : CorpusSpec
+    out_dir : str or os.PathLike
+        Output folder: ``data/{split}-{i:05d}-of-{n:05d}.parquet``, ``README.md`` (dataset card),
+        ``manifest.json`` and ``spec.toml``.
+    workers : int, optional
+        Parallel workers (processes); default: all cores.
+    scheduler : {"local", "dask"} or str
+        Local processes, a ``distributed.LocalCluster``, or the address of a Dask scheduler.
+    resume, overwrite : bool
+        Finish an interrupted run (same spec) / replace an existing corpus. A non-empty folder is
+        refused otherwise.
+    progress : bool
+        Show a progress bar (samples/s, ETA).
+    with_clean : bool
+        Store ``clean`` (the engine's signal before the sensor chain) beside ``signal``.
+    background_path : str, optional
+        A healthy recording (CWRU ``.mat``) whose segments are added under the simulated response
+        when ``background_gain`` > 0; the card then says the corpus is not synthetic only.
+
+    Returns
+    -------
+    dict
+        The manifest.
+    """
+    out = Path(out_dir)
+    _check_out_dir(out, resume, overwrite)
+    plan = spec.plan()
+    spec_toml = spec.to_toml()
+    if resume and (out / "spec.toml").exists() and load_spec((out / "spec.toml").read_text()) != spec:
+        raise ValueError(f"out={str(out)!r} was generated from another spec; --resume needs the same one")
+    if overwrite and out.exists():
+        shutil.rmtree(out)
+    (out / "data").mkdir(parents=True, exist_ok=True)
+    for stale in (out / "data").glob(".*.tmp"):  # a killed run's temporary files
+        stale.unlink()
+    _write_text(out / "spec.toml", spec_toml)
+    tasks = shard_tasks(plan, spec.shard_size)
+    done = {rel: _existing(out / rel) for rel, _ in tasks if resume and (out / rel).exists()}
+    todo = [(rel, rows) for rel, rows in tasks if rel not in done]
+    t0 = time.perf_counter()
+    results = _run(todo, spec_toml, str(out), with_clean, background_path, workers=workers, scheduler=scheduler,
+                   progress=progress, total=len(plan), already=sum(n for n, _ in done.values()))
+    shards = {**{rel: v for rel, v in done.items()}, **{rel: (n, c) for rel, n, c in results}}
+    manifest = _manifest(spec, spec_toml, tasks, shards, with_clean, background_path, time.perf_counter() - t0)
+    _write_text(out / "README.md", dataset_card(spec, manifest, plan))
+    _write_text(out / "manifest.json", json.dumps(manifest, indent=1))
+    return manifest
+
+
+def _existing(path: Path) -> tuple[int, str]:
+    table = pq.read_table(path)
+    return table.num_rows, content_checksum(table)
+
+
+def _manifest(spec, spec_toml, tasks, shards, with_clean, background_path, seconds) -> dict:
+    return {
+        "spallsim_version": __version__, "name": spec.name, "root_seed": spec.root_seed, "spec_toml": spec_toml,
+        "n_samples": int(sum(n for n, _ in shards.values())), "with_clean": with_clean,
+        "background": _name(background_path), "synthetic_only": not background_path,
+        "generation_seconds": round(seconds, 3),
+        "shards": [{"file": rel, "split": rel.split("/")[1].split("-")[0], "rows": shards[rel][0],
+                    "sample_ids": [int(rows["sample_id"].min()), int(rows["sample_id"].max())],
+                    "sha256": shards[rel][1]} for rel, rows in tasks],
+    }
+
+
+def _write_text(path: Path, text: str) -> None:
+    from spallsim.datasets.writer import atomic_output
+    with atomic_output(path) as tmp:
+        tmp.write_text(text)
+
+
+def regenerate(out_dir, sample_id: int) -> dict:
+    """Rebuild one row of a generated corpus exactly, from its spec and ``sample_id`` alone."""
+    out = Path(out_dir)
+    manifest = json.loads((out / "manifest.json").read_text())
+    spec = load_spec(manifest["spec_toml"])
+    plan = spec.plan()
+    if not 0 <= sample_id < len(plan):
+        raise ValueError(f"sample_id={sample_id!r} is out of range; valid range is [0, {len(plan) - 1}]")
+    rows = plan.iloc[[sample_id]]
+    background = None
+    if manifest.get("background"):
+        raise ValueError("this corpus adds a measured background; regenerate needs its recording (not stored)")
+    numba_threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        return simulate_rows(rows, sensor_columns(rows), manifest["with_clean"], background)[0]
+    finally:
+        numba.set_num_threads(numba_threads)
+
+
+def dataset_card(spec: CorpusSpec, manifest: dict, plan: pd.DataFrame) -> str:
+    """The dataset card: a YAML header declaring the splits, then labels, provenance and the spec."""
+    splits = sorted({s["split"] for s in manifest["shards"]})
+    header = ["---", "configs:", "- config_name: default", "  data_files:"]
+    header += [f"  - split: {s}\n    path: data/{s}-*" for s in splits]
+    header += ["---", ""]
+    labels = "\n".join(f"| `{k}` | {u} | {d} |" for k, (_, u, d) in LABEL_COLUMNS.items())
+    counts = plan.groupby(["split", "fault"]).size().unstack(fill_value=0)
+    origin = ("synthetic only" if manifest["synthetic_only"] else
+              f"NOT synthetic only: segments of the measured recording `{manifest['background']}` were added "
+              "under the simulated response; evaluating on that recording is leakage")
+    return "\n".join(header) + f"""# {spec.name}
+
+Synthetic vibration of defective rolling-element bearings, generated by spallsim {manifest['spallsim_version']}
+({origin}). {manifest['n_samples']} windows of {spec.window.duration_s:g} s at {spec.window.fs_hz:g} Hz.
+
+## Windows per split and class
+
+{_markdown_table(counts)}
+
+## Columns
+
+`signal`: the measured acceleration [g], float32, one fixed-size list per window{"; `clean`: the engine's "
+"resonator acceleration before the sensor chain [g]" if manifest['with_clean'] else ""}. `events`: the ground-truth
+ball passes inside the window (list of structs `ball, t_entry, t_liftoff, t_bottom, t_exit_impact, t_exit`, seconds
+from the window start, null where the event does not occur). Sensor and interference parameters are one column
+each, units in their names (see `spallsim.gen.sensor.SensorParams`).
+
+| column | unit | meaning |
+|---|---|---|
+{labels}
+
+## How the data were generated
+
+Engine: the nonlinear dynamic model of Moazen-Ahmadi & Howard (2013) as corrected in spallsim's MODEL.md (inner
+race, resonator and every ball as degrees of freedom, Hertz contacts, the ball's finite size against the defect's
+sharp edges), started in static equilibrium, anti-aliased to fs_hz. Per window: a random cage phase, cage slip of
+1-2 % and per-ball offsets of the same order (so passes are not exactly periodic). Sensor chain
+(`spallsim.gen.sensor.measure`): transmission path modes, accelerometer, interference, broadband noise at
+`snr_db`, impulsive noise, optional measured background, ADC. {sensor.SNR_DEFINITION}
+
+Reproducible: sample i uses `numpy.random.SeedSequence(root_seed).spawn(n_samples)[i]` (parameters from its first
+stream, phase, slip and noise from `spawn_key=(i, 1)`); `spallsim.gen.regenerate(DIR, i)` rebuilds its row.
+Provenance (version, spec, seed) is also stored as JSON in each shard's schema metadata under the key `spallsim`;
+`manifest.json` lists each shard's rows and content checksum.
+
+## Spec
+
+```toml
+{manifest['spec_toml'].rstrip()}
+```
+"""
+
+
+def _markdown_table(df: pd.DataFrame) -> str:
+    head = "| split | " + " | ".join(map(str, df.columns)) + " |"
+    rule = "|---" * (len(df.columns) + 1) + "|"
+    return "\n".join([head, rule] + [f"| {i} | " + " | ".join(map(str, r)) + " |" for i, r in zip(
+        df.index, df.to_numpy(), strict=True)])
+
+
+def default_workers() -> int:
+    """Cores this process may use."""
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)

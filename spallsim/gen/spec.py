@@ -1,0 +1,972 @@
+"""Corpus specs: one TOML file that says what a training corpus holds and how every sample is drawn.
+
+A spec names the corpus, its root seed and size, the window (duration, sampling rate), the catalog bearings,
+the shares of the fault classes, the distributions of the defect's size and position, of the operating point
+and of any sensor/interference parameter, the train/validation/test split design and the Parquet shard size::
+
+    name = "demo"
+    root_seed = 7
+    n_samples = 48
+    [faults]
+    healthy = 0.5
+    outer_race = 0.5
+    [defect]
+    length_mm = {dist = "loguniform", low = 0.3, high = 3.0}
+    depth_mm = {dist = "uniform", low = 0.1, high = 0.3}
+    [operating]
+    rpm = {dist = "uniform", low = 900, high = 1800}
+    load_n = 1000                                   # a bare number is a fixed value
+
+:func:`load_spec` and :func:`load_preset` return a validated, immutable :class:`CorpusSpec` or raise one
+:class:`ValueError` listing every bad field, one line each (``operating.rpm.low=-5.0 is out of range; valid
+range is (0, 60000)``). :func:`spec_table_markdown` documents every key from the models themselves.
+
+Seeds and streams
+-----------------
+Sample ``i`` owns the child ``numpy.random.SeedSequence(root_seed).spawn(n)[i]``, which equals
+``SeedSequence(root_seed, spawn_key=(i,))`` whatever ``n`` is. Its parameters come from its own stream,
+``numpy.random.default_rng(child_i).random(K)``: K uniforms in [0, 1), one per *slot* in the fixed order
+``split, fault, bearing, defect length, depth, angle, rpm, load_n`` and then the sensor parameters in table
+order, each mapped through its distribution's quantile function (:meth:`Fixed.ppf` ...). Hence a sample's
+parameters depend on neither ``n_samples`` nor the other samples; every slot is drawn even when unused (a healthy
+sample's defect, the split slot of a hold-out design), so changing one distribution, a class share or adding a
+sensor parameter at the end never moves another parameter's draw. ``plan()`` records ``seed_entropy`` and
+``seed_spawn_key`` so that one row can be regenerated alone (``spec.plan([i])``); anything else random about
+sample ``i`` (phase, slip, sensor noise) should draw from a longer key such as ``SeedSequence(root_seed,
+spawn_key=(i, 1))``, never from the parameter stream.
+"""
+
+import difflib
+import importlib.resources
+import json
+import keyword
+import math
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from types import UnionType
+from typing import Annotated, Literal, Union, get_args, get_origin
+
+import numpy as np
+import pandas as pd
+from pydantic import (
+    AfterValidator,
+    AllowInfNan,
+    BaseModel,
+    ConfigDict,
+    Field,
+    Strict,
+    TypeAdapter,
+    ValidationError,
+    field_validator,
+)
+from pydantic import model_validator as _model_validator
+from pydantic_core import core_schema
+from scipy.special import ndtr, ndtri
+
+from spallsim.gen.bearing import CATALOG, Bearing
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10: the same parser, packaged as tomli
+    import tomli as tomllib
+
+__all__ = [
+    "DIST_MODELS", "FAULT_CLASSES", "HEALTHY", "HOLDOUT_KEYS", "PLAN_COLUMNS", "SPLITS", "Bearings", "Bounds",
+    "Choice", "CorpusSpec", "Defect", "Distribution", "Fixed", "HoldoutSplit", "LogUniform", "Normal", "Operating",
+    "RandomSplit", "SpecError", "Uniform", "Window", "format_validation_error", "list_presets", "load_preset",
+    "load_spec", "spec_table_markdown",
+]
+
+#: Fault classes a corpus may hold, in slot order. Later issues append ``inner_race``, ``ball``, ``multiple``;
+#: append (do not insert) so that existing specs keep drawing the same classes for the same seeds.
+FAULT_CLASSES: tuple[str, ...] = ("healthy", "outer_race")
+#: The one class without a defect; every other class needs the ``[defect]`` section.
+HEALTHY = "healthy"
+SPLITS: tuple[str, ...] = ("train", "validation", "test")
+#: Plan columns a hold-out design may split on.
+HOLDOUT_KEYS: tuple[str, ...] = ("rpm", "load_n", "defect_length_mm")
+#: The plan's fixed columns; sensor parameters follow, one column each.
+PLAN_COLUMNS: tuple[str, ...] = (
+    "sample_id", "seed_entropy", "seed_spawn_key", "split", "fault", "bearing", "defect_length_mm",
+    "defect_depth_mm", "defect_angle_deg", "rpm", "load_n", "duration_s", "fs_hz",
+)
+#: Slot of each drawn quantity in a sample's uniform stream; sensor parameters take slots from _N_FIXED_SLOTS on.
+_SLOTS = {"split": 0, "fault": 1, "bearing": 2, "length": 3, "depth": 4, "angle": 5, "rpm": 6, "load_n": 7}
+_N_FIXED_SLOTS = len(_SLOTS)
+_SUM_TOL = 1e-9  # shares written as decimals (0.8 + 0.1 + 0.1) sum to 1 within a few ulps
+_NO_VALUE = object()
+
+
+# --- errors and ranges -----------------------------------------------------------------------------------------
+
+class SpecError(ValueError):
+    """Bad fields found by a check, each ``(relative key path, value, message)``.
+
+    Raised inside validators; :func:`format_validation_error` prefixes each path with the location pydantic
+    reports, so that a check can name sub-keys (``low``, ``values[2]``) of the field it validates.
+    """
+
+    def __init__(self, lines):
+        self.lines = [(tuple(p) if isinstance(p, (tuple, list)) else (p,), v, m) for p, v, m in lines]
+        super().__init__("; ".join(_line(p, v, m) for p, v, m in self.lines))
+
+
+def _num(x) -> str:
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Valid range of a number, or of every value a distribution can take, with its unit.
+
+    Used as ``Annotated[float, Bounds(0, 60)]`` or ``Annotated[Distribution, Bounds(0, 60)]``: pydantic runs
+    :meth:`check` after the type's own validation, and :func:`spec_table_markdown` prints :meth:`text`.
+    """
+
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = True
+    high_open: bool = True
+    unit: str = ""
+
+    def __get_pydantic_core_schema__(self, source, handler):
+        return core_schema.no_info_after_validator_function(self.check, handler(source))
+
+    def contains(self, x: float) -> bool:
+        """Whether ``x`` lies in the range."""
+        if self.low is not None and not (x > self.low if self.low_open else x >= self.low):
+            return False
+        return self.high is None or (x < self.high if self.high_open else x <= self.high)
+
+    def text(self) -> str:
+        """The range as an interval, e.g. ``(0, 60000)``."""
+        lo = "-inf" if self.low is None else _num(self.low)
+        hi = "inf" if self.high is None else _num(self.high)
+        return ("(" if self.low_open else "[") + f"{lo}, {hi}" + (")" if self.high_open else "]")
+
+    def check(self, value):
+        """Return ``value`` if it (or every value of its distribution) is in range, else raise SpecError."""
+        items = value.bound_items() if isinstance(value, _Dist) else [((), value)]
+        bad = [(p, v, f"is out of range; valid range is {self.text()}") for p, v in items if not self.contains(v)]
+        if bad:
+            raise SpecError(bad)
+        return value
+
+
+Number = Annotated[float, Strict(), AllowInfNan(False)]  # strict: TOML strings and booleans are not numbers
+Integer = Annotated[int, Strict()]
+Share = Annotated[Number, Bounds(0.0, 1.0, low_open=False, high_open=False)]
+
+
+def _unknown(value, choices) -> str:
+    """The message for a name that is not one of ``choices``, with the closest match."""
+    choices = [str(c) for c in choices]
+    close = difflib.get_close_matches(str(value), choices, n=1, cutoff=0.3)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    return f"is unknown; valid values are {', '.join(map(repr, choices))}{hint}"
+
+
+def _fault_class(name: str) -> str:
+    if name not in FAULT_CLASSES:
+        raise ValueError(_unknown(name, FAULT_CLASSES))
+    return name
+
+
+def _parameter_name(name: str) -> str:
+    if not name.isidentifier() or keyword.iskeyword(name):
+        raise ValueError("is not a valid parameter name; use a Python identifier")
+    if name in PLAN_COLUMNS:
+        raise ValueError("is a reserved plan column; choose another name")
+    return name
+
+
+# Checked as dict keys, so that a bad name is reported even when some value is bad too.
+FaultClass = Annotated[str, AfterValidator(_fault_class)]
+ParameterName = Annotated[str, AfterValidator(_parameter_name)]
+
+
+def _check_weights(weights, n: int, what: str) -> list:
+    """Error lines for optional weights over ``n`` items: same length, non-negative, summing to 1."""
+    if weights is None:
+        return []
+    if len(weights) != n:
+        return [(("weights",), weights, f"has {len(weights)} entries for {n} {what}; give one weight each")]
+    lines = [(("weights", i), w, "is out of range; valid range is [0, 1]") for i, w in enumerate(weights)
+             if not 0 <= w <= 1]
+    if not lines and abs(sum(weights) - 1) > _SUM_TOL:
+        lines.append((("weights",), weights, f"sum to {sum(weights):.6g}; they must sum to 1"))
+    return lines
+
+
+def _pick(u: np.ndarray, weights) -> np.ndarray:
+    """Indices drawn by inverse transform of uniforms ``u`` over (unnormalised) ``weights``."""
+    cum = np.cumsum(np.asarray(weights, dtype=float))
+    cum /= cum[-1]  # exactly 1 at the end, so u < 1 never runs past the last positive weight
+    return np.minimum(np.searchsorted(cum, u, side="right"), len(cum) - 1)
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# --- distributions -----------------------------------------------------------------------------------------------
+
+class _Dist(_Model):
+    """A distribution of one number, sampled by inverse transform of one uniform per draw."""
+
+    def ppf(self, u) -> np.ndarray:
+        """Quantile function: the values at cumulative probabilities ``u`` in [0, 1)."""
+        raise NotImplementedError
+
+    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``n`` draws using exactly ``n`` uniforms of ``rng`` (numpy only), whatever the distribution."""
+        return self.ppf(rng.random(n))
+
+    def bound_items(self) -> list:
+        """``(relative key path, value)`` of every key bounding the support (checked against field ranges)."""
+        return [(("low",), self.low), (("high",), self.high)]
+
+    def support(self) -> tuple[float, float]:
+        """Smallest and largest value a draw can take."""
+        values = [v for _, v in self.bound_items()]
+        return min(values), max(values)
+
+    def upper_item(self) -> tuple:
+        """``(relative key path, value)`` of the key that sets the largest value."""
+        return max(self.bound_items(), key=lambda item: item[1])
+
+
+def _check_high(high: float, info) -> float:
+    low = info.data.get("low")
+    if low is not None and not high > low:
+        raise ValueError(f"must be > low={low:g}")
+    return high
+
+
+class Fixed(_Dist):
+    """Always ``value``; a bare number in TOML means this."""
+
+    dist: Literal["fixed"] = Field("fixed", description="distribution tag; a bare number is a fixed value")
+    value: Number = Field(description="the value")
+
+    def ppf(self, u) -> np.ndarray:
+        return np.full(np.shape(u), self.value)
+
+    def bound_items(self) -> list:
+        return [((), self.value)]
+
+
+class Uniform(_Dist):
+    """Uniform on [low, high]."""
+
+    dist: Literal["uniform"] = Field("uniform", description="distribution tag")
+    low: Number = Field(description="lower end")
+    high: Number = Field(description="upper end, > low")
+    _high = field_validator("high")(_check_high)
+
+    def ppf(self, u) -> np.ndarray:
+        return self.low + (self.high - self.low) * np.asarray(u, dtype=float)
+
+
+class LogUniform(_Dist):
+    """Log-uniform on [low, high] (uniform in log space), low > 0."""
+
+    dist: Literal["loguniform"] = Field("loguniform", description="distribution tag")
+    low: Annotated[Number, Bounds(0.0, None)] = Field(description="lower end, > 0")
+    high: Number = Field(description="upper end, > low")
+    _high = field_validator("high")(_check_high)
+
+    def ppf(self, u) -> np.ndarray:
+        lo, hi = math.log(self.low), math.log(self.high)
+        return np.clip(np.exp(lo + (hi - lo) * np.asarray(u, dtype=float)), self.low, self.high)
+
+
+class Normal(_Dist):
+    """Normal(mean, std) truncated to [low, high] (both required, so every parameter stays bounded)."""
+
+    dist: Literal["normal"] = Field("normal", description="distribution tag")
+    mean: Number = Field(description="mean before truncation")
+    std: Annotated[Number, Bounds(0.0, None)] = Field(description="standard deviation before truncation, > 0")
+    low: Number = Field(description="lower truncation bound")
+    high: Number = Field(description="upper truncation bound, > low")
+    _high = field_validator("high")(_check_high)
+
+    def _standard_bounds(self) -> tuple[float, float, bool]:
+        """Bounds in units of std; mirrored into the lower tail, where ndtr keeps its precision."""
+        a, b = (self.low - self.mean) / self.std, (self.high - self.mean) / self.std
+        return (-b, -a, True) if a > 0 else (a, b, False)
+
+    @_model_validator(mode="after")
+    def _enough_mass(self):
+        a, b, _ = self._standard_bounds()
+        mass = float(ndtr(b) - ndtr(a))
+        if mass < 1e-9:
+            raise SpecError([((), {"mean": self.mean, "std": self.std, "low": self.low, "high": self.high},
+                              f"keeps only {mass:.1e} of the normal's mass in [low, high]; widen it")])
+        return self
+
+    def ppf(self, u) -> np.ndarray:
+        a, b, mirrored = self._standard_bounds()
+        u = np.asarray(u, dtype=float)
+        pa, pb = ndtr(a), ndtr(b)
+        z = ndtri(pa + (1.0 - u if mirrored else u) * (pb - pa))
+        return np.clip(self.mean + self.std * (-z if mirrored else z), self.low, self.high)
+
+
+class Choice(_Dist):
+    """One of ``values``, with optional ``weights`` (equal by default)."""
+
+    dist: Literal["choice"] = Field("choice", description="distribution tag")
+    values: list[Number] = Field(min_length=1, description="the possible values")
+    weights: list[Number] | None = Field(None, description="probability of each value, summing to 1; "
+                                                           "equal if omitted")
+
+    @_model_validator(mode="after")
+    def _weights_ok(self):
+        lines = _check_weights(self.weights, len(self.values), "values")
+        if lines:
+            raise SpecError(lines)
+        return self
+
+    def ppf(self, u) -> np.ndarray:
+        weights = self.weights or [1.0] * len(self.values)
+        return np.asarray(self.values, dtype=float)[_pick(np.asarray(u, dtype=float), weights)]
+
+    def bound_items(self) -> list:
+        return [(("values", i), v) for i, v in enumerate(self.values)]
+
+
+def _bare_number_is_fixed(value):
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return {"dist": "fixed", "value": value}
+    return value
+
+
+class _BareNumber:
+    """Annotated marker: a bare number before the tagged union becomes ``{dist = "fixed", value = x}``."""
+
+    def __get_pydantic_core_schema__(self, source, handler):
+        return core_schema.no_info_before_validator_function(_bare_number_is_fixed, handler(source))
+
+
+DIST_MODELS = (Fixed, Uniform, LogUniform, Normal, Choice)
+Distribution = Annotated[
+    Annotated[Union[Fixed, Uniform, LogUniform, Normal, Choice], Field(discriminator="dist")],  # noqa: UP007
+    _BareNumber(),
+]
+
+
+# --- sections ----------------------------------------------------------------------------------------------------
+
+class Window(_Model):
+    """The recorded window of every sample."""
+
+    duration_s: Annotated[Number, Bounds(0.0, 60.0, high_open=False, unit="s")] = Field(
+        1.0, description="window length")
+    fs_hz: Annotated[Number, Bounds(1e3, 1e6, low_open=False, high_open=False, unit="Hz")] = Field(
+        48000.0, description="output sampling rate")
+
+
+class Bearings(_Model):
+    """Catalog bearings to draw from."""
+
+    names: list[str] = Field(min_length=1, description=f"catalog names ({', '.join(CATALOG)}); a bare list "
+                                                       f"`bearings = [...]` means this")
+    weights: list[Number] | None = Field(None, description="probability of each bearing, summing to 1; equal "
+                                                           "if omitted")
+
+    @_model_validator(mode="after")
+    def _known(self):
+        lines = [(("names", i), n, _unknown(n, CATALOG)) for i, n in enumerate(self.names) if n not in CATALOG]
+        lines += [(("names", i), n, "is listed twice") for i, n in enumerate(self.names) if n in self.names[:i]]
+        lines += _check_weights(self.weights, len(self.names), "bearings")
+        if lines:
+            raise SpecError(lines)
+        return self
+
+    def ball_radii_mm(self) -> dict:
+        """Ball radius r_b of each bearing [mm]."""
+        return {n: CATALOG[n]["ball_diameter_mm"] / 2 for n in self.names}
+
+    def max_lengths_mm(self) -> dict:
+        """Longest outer-race defect each bearing holds, a 90 deg span [mm] (``OuterRaceDefect.check_fits``)."""
+        return {n: 0.25 * math.pi * Bearing.from_catalog(n).r_outer_m * 1e3 for n in self.names}
+
+
+class Defect(_Model):
+    """The defect of every faulty sample (``OuterRaceDefect`` for ``outer_race``)."""
+
+    length_mm: Annotated[Distribution, Bounds(0.0, 50.0, high_open=False, unit="mm")] = Field(
+        description="arc length along the rolling direction; below a 90 deg span of the outer race")
+    depth_mm: Annotated[Distribution, Bounds(0.0, 10.0, high_open=False, unit="mm")] = Field(
+        description="depth below the raceway; below the smallest ball radius of the chosen bearings")
+    angle_deg: Annotated[Distribution, Bounds(-180.0, 180.0, low_open=False, high_open=False, unit="deg")] = Field(
+        Fixed(value=0.0), description="angle of the defect's centre from the load-zone centre")
+
+
+class Operating(_Model):
+    """The operating point of every sample."""
+
+    rpm: Annotated[Distribution, Bounds(0.0, 60000.0, unit="rev/min")] = Field(description="shaft speed")
+    load_n: Annotated[Distribution, Bounds(0.0, 1e6, low_open=False, unit="N")] = Field(
+        description="static radial load")
+
+
+class RandomSplit(_Model):
+    """Each sample draws its split from its own stream with these probabilities."""
+
+    method: Literal["random"] = Field("random", description="split design tag")
+    train: Share = Field(0.8, description="probability of train")
+    validation: Share = Field(0.1, description="probability of validation")
+    test: Share = Field(0.1, description="probability of test")
+
+    @_model_validator(mode="after")
+    def _sum_to_one(self):
+        total = self.train + self.validation + self.test
+        if abs(total - 1) > _SUM_TOL:
+            raise SpecError([((), {s: getattr(self, s) for s in SPLITS}, f"sum to {total:.6g}; they must sum to 1")])
+        return self
+
+    def assign(self, frame: pd.DataFrame, u: np.ndarray) -> np.ndarray:
+        """Split of each row from its split-slot uniform ``u``."""
+        return np.asarray(SPLITS, dtype=object)[_pick(u, [self.train, self.validation, self.test])]
+
+
+class HoldoutSplit(_Model):
+    """Samples whose ``by`` value lies in a range go to that split, all others to train: leakage-free."""
+
+    method: Literal["holdout"] = Field("holdout", description="split design tag")
+    by: Literal[HOLDOUT_KEYS] = Field(
+        description="plan column the ranges apply to (by defect_length_mm, healthy samples go to train)")
+    validation: tuple[Number, Number] = Field(description="closed range [lo, hi] held out for validation")
+    test: tuple[Number, Number] = Field(description="closed range [lo, hi] held out for test")
+
+    @field_validator("validation", "test")
+    @classmethod
+    def _ordered(cls, value):
+        if not value[0] < value[1]:
+            raise ValueError("must be [lo, hi] with lo < hi")
+        return value
+
+    @_model_validator(mode="after")
+    def _disjoint(self):
+        (vlo, vhi), (tlo, thi) = self.validation, self.test
+        if vlo <= thi and tlo <= vhi:
+            raise SpecError([(("test",), list(self.test),
+                              f"overlaps validation={list(self.validation)}; the hold-out ranges must be disjoint")])
+        return self
+
+    def assign(self, frame: pd.DataFrame, u: np.ndarray) -> np.ndarray:
+        """Split of each row from its ``by`` value (NaN, e.g. a healthy sample's length, goes to train)."""
+        x = frame[self.by].to_numpy(dtype=float)
+        split = np.full(len(x), "train", dtype=object)
+        for name, (lo, hi) in (("validation", self.validation), ("test", self.test)):
+            split[(x >= lo) & (x <= hi)] = name
+        return split
+
+
+Splits = Annotated[Union[RandomSplit, HoldoutSplit], Field(discriminator="method")]  # noqa: UP007
+
+
+# --- the spec ----------------------------------------------------------------------------------------------------
+
+class CorpusSpec(_Model):
+    """A validated corpus spec; see the module docstring for the TOML form and the seeding scheme."""
+
+    name: str = Field(description="corpus name, used in file names: letters, digits, `_`, `.`, `-`")
+    root_seed: Annotated[Integer, Bounds(0, 2**63 - 1, low_open=False, high_open=False)] = Field(
+        description="root of every sample's SeedSequence")
+    n_samples: Annotated[Integer, Bounds(1, 10**8, low_open=False, high_open=False)] = Field(
+        description="number of samples")
+    window: Window = Field(default_factory=Window, description="recorded window")
+    bearings: Bearings = Field(default_factory=lambda: Bearings(names=["6205"]),
+                               description="catalog bearings to draw from")
+    faults: dict[FaultClass, Share] = Field(description=f"share of each fault class ({', '.join(FAULT_CLASSES)}); "
+                                                        f"absent classes have share 0; the shares sum to 1")
+    defect: Defect | None = Field(None, validate_default=True,
+                                  description="required when a class other than healthy has a share")
+    operating: Operating = Field(description="operating point")
+    sensor: dict[ParameterName, Distribution] = Field(
+        default_factory=dict, description="any sensor/interference parameter (a Python identifier) -> its "
+                                          "distribution; one plan column each")
+    splits: Splits = Field(default_factory=RandomSplit, description="train/validation/test design")
+    shard_size: Annotated[Integer, Bounds(1, 10**6, low_open=False, high_open=False)] = Field(
+        256, description="samples per Parquet shard")
+
+    @field_validator("name")
+    @classmethod
+    def _file_name(cls, value):
+        if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,127}", value):
+            raise ValueError("is not a valid name; use up to 128 letters, digits, '_', '.', '-' (it names files)")
+        return value
+
+    @field_validator("bearings", mode="before")
+    @classmethod
+    def _bare_list(cls, value):
+        return {"names": value} if isinstance(value, list) else value
+
+    @field_validator("faults")
+    @classmethod
+    def _faults(cls, value):
+        if not value:
+            raise ValueError("is empty; give the share of at least one class")
+        if abs(sum(value.values()) - 1) > _SUM_TOL:
+            raise ValueError(f"shares sum to {sum(value.values()):.6g}; they must sum to 1")
+        return value
+
+    @field_validator("defect")
+    @classmethod
+    def _defect(cls, value, info):
+        faults, bearings = info.data.get("faults"), info.data.get("bearings")
+        faulty = [k for k, v in (faults or {}).items() if k != HEALTHY and v > 0]
+        if value is None:
+            if faulty:
+                raise SpecError([((), _NO_VALUE, f"is missing; it is required because faults.{faulty[0]} > 0")])
+            return value
+        lines = [] if bearings is None else _defect_fit_lines(value.depth_mm, value.length_mm, bearings)
+        if lines:
+            raise SpecError(lines)
+        return value
+
+    @field_validator("splits")
+    @classmethod
+    def _holdout_inside(cls, value, info):
+        if not isinstance(value, HoldoutSplit):
+            return value
+        operating, defect = info.data.get("operating"), info.data.get("defect")
+        if value.by == "defect_length_mm":
+            if defect is None and "defect" in info.data:  # validated fine and absent, not merely invalid
+                raise SpecError([(("by",), value.by, "needs a [defect] section to split on")])
+            dist = defect.length_mm if defect is not None else None
+        else:
+            dist = getattr(operating, value.by) if operating is not None else None
+        lines = [] if dist is None else _holdout_lines(value, dist)
+        if lines:
+            raise SpecError(lines)
+        return value
+
+    # --- use ---------------------------------------------------------------------------------------------------
+
+    def __init__(self, **data):
+        """Keyword construction, refused like :meth:`from_dict` (one ValueError line per bad field)."""
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise _refusal(exc, data) from None
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "CorpusSpec":
+        """Validate a parsed spec; every bad field is reported in one ValueError (see :func:`load_spec`)."""
+        try:
+            return cls.model_validate(data)
+        except ValidationError as exc:
+            raise _refusal(exc, data) from None
+
+    def seed_sequence(self, sample_id: int) -> np.random.SeedSequence:
+        """Sample ``sample_id``'s child seed, ``SeedSequence(root_seed).spawn(n_samples)[sample_id]``."""
+        return np.random.SeedSequence(self.root_seed, spawn_key=(int(sample_id),))
+
+    def _uniforms(self, ids: np.ndarray) -> np.ndarray:
+        """One row of slot uniforms per sample, each from the sample's own stream."""
+        k = _N_FIXED_SLOTS + len(self.sensor)
+        rows = [np.random.default_rng(self.seed_sequence(i)).random(k) for i in ids]
+        return np.array(rows).reshape(len(ids), k)
+
+    def plan(self, sample_ids=None) -> pd.DataFrame:
+        """The sampling plan: one row per sample with its seed, split, class and parameters.
+
+        Parameters
+        ----------
+        sample_ids : sequence of int, optional
+            Rows to compute (default all, ``0 .. n_samples - 1``); a row is the same whichever others are asked.
+
+        Returns
+        -------
+        pandas.DataFrame
+            :data:`PLAN_COLUMNS` then one float column per sensor parameter: ``defect_length_mm``,
+            ``defect_depth_mm`` [mm], ``defect_angle_deg`` [deg] (NaN for healthy samples), ``rpm`` [rev/min],
+            ``load_n`` [N], ``duration_s`` [s], ``fs_hz`` [Hz]. Regenerate row i's stream with
+            ``SeedSequence(seed_entropy, spawn_key=(seed_spawn_key,))``.
+
+        Notes
+        -----
+        One Generator per sample (about 15 us each): the price of streams that do not depend on ``n_samples``.
+        """
+        ids = np.arange(self.n_samples) if sample_ids is None else np.asarray(sample_ids, dtype=np.int64).ravel()
+        if ids.size and (ids.min() < 0 or ids.max() >= self.n_samples):
+            raise ValueError(f"sample_ids must lie in [0, {self.n_samples - 1}]")
+        u = self._uniforms(ids)
+        n, s = len(ids), _SLOTS
+        fault = np.asarray(FAULT_CLASSES, dtype=object)[
+            _pick(u[:, s["fault"]], [self.faults.get(c, 0.0) for c in FAULT_CLASSES])]
+        bearing = np.asarray(self.bearings.names, dtype=object)[
+            _pick(u[:, s["bearing"]], self.bearings.weights or [1.0] * len(self.bearings.names))]
+        cols = {"sample_id": ids, "seed_entropy": np.full(n, self.root_seed, dtype=np.int64),
+                "seed_spawn_key": ids.copy(), "split": np.full(n, "train", dtype=object), "fault": fault,
+                "bearing": bearing}
+        healthy = fault == HEALTHY
+        for col, key, slot in (("defect_length_mm", "length_mm", "length"), ("defect_depth_mm", "depth_mm", "depth"),
+                               ("defect_angle_deg", "angle_deg", "angle")):
+            x = getattr(self.defect, key).ppf(u[:, s[slot]]) if self.defect else np.full(n, np.nan)
+            cols[col] = np.where(healthy, np.nan, x)
+        cols["rpm"] = self.operating.rpm.ppf(u[:, s["rpm"]])
+        cols["load_n"] = self.operating.load_n.ppf(u[:, s["load_n"]])
+        cols["duration_s"] = np.full(n, self.window.duration_s)
+        cols["fs_hz"] = np.full(n, self.window.fs_hz)
+        for k, (name, dist) in enumerate(self.sensor.items()):
+            cols[name] = dist.ppf(u[:, _N_FIXED_SLOTS + k])
+        frame = pd.DataFrame(cols)
+        frame["split"] = self.splits.assign(frame, u[:, s["split"]])
+        return frame
+
+    def to_toml(self) -> str:
+        """The spec as TOML that :func:`load_spec` reads back equal (for dataset cards)."""
+        return f"# spallsim corpus spec {self.name!r}\n" + _toml_document(self.model_dump(exclude_none=True))
+
+
+def _defect_fit_lines(depth, length, bearings: Bearings) -> list:
+    """Error lines if the defect can reach the ball radius or a 90 deg span on one of the bearings."""
+    lines = [] if depth is None else _fit_lines("depth_mm", depth, bearings.ball_radii_mm(), "the ball radius")
+    if length is not None:
+        lines += _fit_lines("length_mm", length, bearings.max_lengths_mm(), "a 90 deg span of the outer race")
+    return lines
+
+
+def _holdout_lines(split: HoldoutSplit, dist) -> list:
+    """Error lines for hold-out ranges outside the support of the distribution of ``split.by``."""
+    lo, hi = dist.support()
+    source = "defect.length_mm" if split.by == "defect_length_mm" else f"operating.{split.by}"
+    return [((k,), list(r), f"lies outside the sampled range [{lo:g}, {hi:g}] of {source}")
+            for k, r in (("validation", split.validation), ("test", split.test)) if r[0] < lo or r[1] > hi]
+
+
+def _valid_or_none(adapter: TypeAdapter, value):
+    try:
+        return adapter.validate_python(value)
+    except (ValidationError, ValueError, TypeError):
+        return None
+
+
+_BEARINGS, _DIST, _HOLDOUT = TypeAdapter(Bearings), TypeAdapter(Distribution), TypeAdapter(HoldoutSplit)
+
+
+def _cross_check_lines(data) -> list[str]:
+    """The cross-section checks of the parts that are valid on their own, for a spec that failed elsewhere.
+
+    The model's validators run a cross check only when every field it reads is valid; this reruns the same
+    checks on whatever parts validate alone, so that one error still lists every bad field.
+    """
+    if not isinstance(data, dict):
+        return []
+    raw = lambda key: data.get(key) if isinstance(data.get(key), dict) else {}
+    names = data.get("bearings", {"names": ["6205"]})
+    bearings = _valid_or_none(_BEARINGS, {"names": names} if isinstance(names, list) else names)
+    defect, operating = raw("defect"), raw("operating")
+    depth, length = (_valid_or_none(_DIST, defect[k]) if k in defect else None for k in ("depth_mm", "length_mm"))
+    lines = [(("defect",) + p, v, m) for p, v, m in _defect_fit_lines(depth, length, bearings)] if bearings else []
+    split = _valid_or_none(_HOLDOUT, data.get("splits"))
+    if split is not None:
+        source = defect.get("length_mm") if split.by == "defect_length_mm" else operating.get(split.by)
+        dist = None if source is None else _valid_or_none(_DIST, source)
+        lines += [] if dist is None else [(("splits",) + p, v, m) for p, v, m in _holdout_lines(split, dist)]
+    return [_line(p, v, m) for p, v, m in lines]
+
+
+def _refusal(exc: ValidationError, data) -> ValueError:
+    """The ValueError for a refused spec: pydantic's errors, then the cross checks they kept from running."""
+    lines = format_validation_error(exc).split("\n")
+    return ValueError("\n".join(lines + [line for line in _cross_check_lines(data) if line not in lines]))
+
+
+def _fit_lines(key: str, dist, limits: dict, what: str) -> list:
+    """Error lines if the distribution's largest value reaches the smallest of the bearings' ``limits`` [mm]."""
+    name = min(limits, key=limits.get)
+    path, value = dist.upper_item()
+    if value < limits[name]:
+        return []
+    among = f"bearing {name}" if len(limits) == 1 else f"bearing {name}, the smallest of {', '.join(limits)}"
+    return [((key,) + path, value, f"is out of range; valid range is (0, {limits[name]:.4g}): it must stay below "
+                                   f"{what} ({among})")]
+
+
+# --- loading -----------------------------------------------------------------------------------------------------
+
+def _presets_dir():
+    return importlib.resources.files("spallsim.gen").joinpath("presets")
+
+
+def list_presets() -> list[str]:
+    """Names of the presets shipped in ``spallsim/gen/presets/``."""
+    return sorted(p.name[:-5] for p in _presets_dir().iterdir() if p.name.endswith(".toml"))
+
+
+def load_preset(name: str) -> CorpusSpec:
+    """The shipped preset ``name`` (``quick``, ``size_regression``, ``detection``); unknown names suggest one."""
+    names = list_presets()
+    if name not in names:
+        raise ValueError(f"preset={name!r} {_unknown(name, names)}")
+    return load_spec(_presets_dir().joinpath(f"{name}.toml").read_text(encoding="utf-8"))
+
+
+def _is_path(source) -> bool:
+    if isinstance(source, os.PathLike):
+        return True
+    if "\n" in source:
+        return False
+    try:
+        return source.strip().endswith(".toml") or Path(source).is_file()
+    except OSError:  # e.g. a long one-line TOML text is not a valid file name
+        return False
+
+
+def load_spec(source) -> CorpusSpec:
+    """Read and validate a corpus spec.
+
+    Parameters
+    ----------
+    source : str or os.PathLike
+        A path to a TOML file, or the TOML text itself.
+
+    Returns
+    -------
+    CorpusSpec
+
+    Raises
+    ------
+    ValueError
+        Malformed TOML, or one line per bad field naming its key path, value and valid range, e.g.
+        ``operating.rpm.low=-5.0 is out of range; valid range is (0, 60000)``; nothing half-validated is returned.
+    """
+    text = Path(source).read_text(encoding="utf-8") if _is_path(source) else source
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"spec TOML is malformed: {exc}") from None
+    return CorpusSpec.from_dict(data)
+
+
+# --- error messages ----------------------------------------------------------------------------------------------
+
+def _path_text(parts) -> str:
+    out = ""
+    for p in parts:
+        if isinstance(p, int):
+            out += f"[{p}]"
+            continue
+        p = p if re.fullmatch(r"[A-Za-z0-9_-]+", p) else json.dumps(p)  # as TOML would quote the key
+        out += f".{p}" if out else p
+    return out or "spec"
+
+
+def _line(path, value, message) -> str:
+    if value is _NO_VALUE:
+        return f"{_path_text(path)} {message}"
+    text = repr(value)
+    return f"{_path_text(path)}={text if len(text) <= 80 else text[:77] + '...'} {message}"
+
+
+def _unwrap(tp):
+    """Strip Annotated and Optional around a type."""
+    while get_origin(tp) is Annotated:
+        tp = get_args(tp)[0]
+    if get_origin(tp) in (Union, UnionType):
+        args = [a for a in get_args(tp) if a is not type(None)]
+        if len(args) == 1:
+            return _unwrap(args[0])
+    return tp
+
+
+def _tags(tp) -> dict:
+    """Tag value -> model, if ``tp`` is a union of models tagged by ``dist`` or ``method``."""
+    if get_origin(tp) not in (Union, UnionType):
+        return {}
+    return {m.model_fields[k].default: m for m in get_args(tp) if isinstance(m, type) and issubclass(m, BaseModel)
+            for k in ("dist", "method") if k in m.model_fields}
+
+
+def _walk(loc) -> tuple[list, object]:
+    """The user's key path for a pydantic ``loc`` (union tags dropped) and the type found there."""
+    tp, path = CorpusSpec, []
+    for part in loc:
+        if part == "[key]":  # pydantic's marker for an error in a dict key, which is the path's last part
+            continue
+        tp = _unwrap(tp)
+        tags = _tags(tp)
+        if part in tags:
+            tp = tags[part]
+            continue
+        path.append(part)
+        if isinstance(tp, type) and issubclass(tp, BaseModel):
+            field = tp.model_fields.get(part)
+            tp = field.annotation if field else None
+        elif get_origin(tp) in (dict, list, tuple) and get_args(tp):
+            tp = get_args(tp)[-1 if get_origin(tp) is dict else 0]
+        else:
+            tp = None
+    return path, _unwrap(tp)
+
+
+_TYPE_MESSAGES = {
+    "float_type": "is not a number", "finite_number": "is not a finite number", "int_type": "is not an integer",
+    "string_type": "is not a string", "list_type": "is not a list", "tuple_type": "is not a list",
+    "dict_type": "is not a table", "model_type": "is not a table", "model_attributes_type": "is not a table",
+}
+
+
+def _error_lines(err: dict) -> list[str]:
+    """One line per bad field for one pydantic error."""
+    typ, loc, value = err["type"], err["loc"], err.get("input", _NO_VALUE)
+    path, tp = _walk(loc)
+    error = (err.get("ctx") or {}).get("error")
+    if isinstance(error, SpecError):
+        return [_line(path + list(p), v, m) for p, v, m in error.lines]
+    if loc and loc[-1] == "[key]":
+        return [_line(path, _NO_VALUE, str(error) if error is not None else err["msg"])]
+    if typ == "extra_forbidden":
+        parent = _walk(loc[:-1])[1]
+        keys = list(parent.model_fields) if isinstance(parent, type) and issubclass(parent, BaseModel) else []
+        close = difflib.get_close_matches(str(loc[-1]), keys, n=1, cutoff=0.3)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        return [_line(path, value, f"is an unknown key; valid keys are {', '.join(keys)}{hint}")]
+    if typ in ("union_tag_invalid", "union_tag_not_found"):
+        key = err["ctx"]["discriminator"].strip("'\"")
+        tags = list(_tags(tp))
+        if typ == "union_tag_invalid":
+            return [_line(path + [key], err["ctx"]["tag"], _unknown(err["ctx"]["tag"], tags))]
+        bare = " (or give a bare number for a fixed value)" if key == "dist" else ""
+        return [_line(path + [key], _NO_VALUE, f"is missing; valid values are {', '.join(map(repr, tags))}{bare}")]
+    if typ == "literal_error" and tp is not None and get_origin(tp) is Literal:
+        return [_line(path, value, _unknown(value, get_args(tp)))]
+    if typ == "missing":
+        return [_line(path, _NO_VALUE, "is missing (required)")]
+    if typ in _TYPE_MESSAGES:
+        is_dist = "fixed" in _tags(tp) and typ in ("dict_type", "model_type", "model_attributes_type")
+        return [_line(path, value, "is neither a number nor a {dist = ...} table" if is_dist
+                      else _TYPE_MESSAGES[typ])]
+    message = str(error) if error is not None else err["msg"][0].lower() + err["msg"][1:]
+    return [_line(path, value, message)]
+
+
+def format_validation_error(exc: ValidationError) -> str:
+    """pydantic's errors as lines ``key.path=value message`` (valid range, closest key), one per bad field."""
+    lines = []
+    for err in exc.errors():
+        lines += [line for line in _error_lines(err) if line not in lines]
+    return "\n".join(lines)
+
+
+# --- TOML output -------------------------------------------------------------------------------------------------
+
+def _toml_key(key: str) -> str:
+    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else json.dumps(key)
+
+
+def _toml_value(value) -> str:
+    """Inline TOML for the value types a spec holds: bool, int, float, str, list/tuple, dict."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else ("inf" if value == math.inf else "-inf" if value == -math.inf
+                                                 else repr(value))  # repr round-trips exactly
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)  # JSON escapes are valid TOML basic-string escapes
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in value.items()) + "}"
+    raise TypeError(f"cannot write {type(value).__name__} to TOML")
+
+
+def _toml_document(data: dict) -> str:
+    """Top-level keys first, then one ``[table]`` per dict whose nested dicts are written inline."""
+    out = [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    for key, table in data.items():
+        if isinstance(table, dict):
+            out += ["", f"[{_toml_key(key)}]"] + [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in table.items()]
+    return "\n".join(out) + "\n"
+
+
+# --- documentation -----------------------------------------------------------------------------------------------
+
+def _bounds_of(annotation, metadata=()) -> Bounds | None:
+    found = [m for m in metadata if isinstance(m, Bounds)]
+    while not found and get_origin(annotation) is Annotated:
+        found = [m for m in annotation.__metadata__ if isinstance(m, Bounds)]
+        annotation = get_args(annotation)[0]
+    return found[0] if found else None
+
+
+def _type_text(tp) -> str:
+    tp = _unwrap(tp)
+    origin = get_origin(tp)
+    if _tags(tp):
+        return "distribution" if "fixed" in _tags(tp) else "table"
+    if origin is Literal:
+        return " \\| ".join(f'"{a}"' for a in get_args(tp))
+    if origin is list:
+        return f"list of {_type_text(get_args(tp)[0])}"
+    if origin is tuple:
+        return f"[{_type_text(get_args(tp)[0])}, {_type_text(get_args(tp)[0])}]"
+    if origin is dict:
+        return f"table of {_type_text(get_args(tp)[1])}"
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        return "table"
+    return getattr(tp, "__name__", str(tp))
+
+
+def _default_text(field) -> str:
+    if field.is_required():
+        return "required"
+    value = field.get_default(call_default_factory=True)
+    if isinstance(value, BaseModel):
+        data = value.model_dump(exclude_none=True)
+        return "`" + (_toml_value(data["value"]) if set(data) == {"dist", "value"} else _toml_value(data)) + "`"
+    return "none" if value is None else f"`{_toml_value(value)}`"
+
+
+def _row(section: str, key: str, field, annotation=None) -> str:
+    annotation = field.annotation if annotation is None else annotation
+    bounds = _bounds_of(annotation, field.metadata)
+    unit = f"[{bounds.unit}] " if bounds and bounds.unit else ""
+    rng = unit + (bounds.text() if bounds else "")
+    return _md_row(section, f"`{key}`", _type_text(annotation), rng.strip() or "–", _default_text(field),
+                   field.description or "")
+
+
+def _md_row(*cells) -> str:
+    return "| " + " | ".join(c.replace("|", "\\|") if i == 5 else c for i, c in enumerate(cells)) + " |"
+
+
+def _section_row(key: str, field) -> str:
+    """The row of a table-valued key itself: whether it may be omitted, and what it holds."""
+    return _md_row(key, f"`[{key}]`", "table", "–", _default_text(field), field.description or "")
+
+
+def _section_rows(section: str, model) -> list[str]:
+    return [_row(section, k, f) for k, f in model.model_fields.items()]
+
+
+def spec_table_markdown() -> str:
+    """A Markdown table of every spec key (section, key, type, unit/range, default, meaning), from the models."""
+    top, sections = [], []
+    for key, field in CorpusSpec.model_fields.items():
+        tp = _unwrap(field.annotation)
+        if isinstance(tp, type) and issubclass(tp, BaseModel):
+            sections += [_section_row(key, field)] + _section_rows(key, tp)
+        elif _tags(tp):
+            sections.append(_section_row(key, field))
+            for tag, model in _tags(tp).items():
+                sections += _section_rows(f'{key} (method = "{tag}")', model)
+        elif get_origin(tp) is dict:
+            name = " / ".join(FAULT_CLASSES) if key == "faults" else "<name>"
+            sections.append(_row(key, name, field, get_args(tp)[1]))
+        else:
+            top.append(_row("(top level)", key, field))
+    rows = ["| section | key | type | unit / range | default | meaning |", "|---|---|---|---|---|---|"] + top + sections
+    for model in DIST_MODELS:
+        rows += _section_rows(f'distribution `{model.model_fields["dist"].default}`', model)
+    return "\n".join(rows) + "\n"
