@@ -14,7 +14,9 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/spallsim reproduce paper --out $(OUT)
+	$(VENV)/bin/spallsim reproduce paper --out $(OUT)/paper
+	$(VENV)/bin/spallsim generate --preset quick --out $(OUT)/quick --overwrite
+	$(VENV)/bin/spallsim inspect $(OUT)/quick
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check spallsim tests bench
@@ -24,6 +26,7 @@ test: $(STAMP) lint
 
 bench: $(STAMP)
 	$(PY) bench/engine.py
+	$(PY) bench/corpus.py
 
 # numba caches each kernel keyed on its own file only: after editing equations.py, kernels in
 # other modules that inline it would keep stale machine code.

@@ -80,3 +80,18 @@ def test_numerical_blow_up_reports_the_case(monkeypatch):
     monkeypatch.setattr(simulation, "H_MIN_S", 1e-3)
     with pytest.raises(FloatingPointError, match="rpm=1200, load_n=1000"):
         simulate(B, OuterRaceDefect(1.1, 0.25), Operating(1200, 1000), 0.01, FS)
+
+
+def test_slip_and_speed_ripple_make_passes_unevenly_spaced():
+    b = Bearing.from_catalog("6205")
+    op = Operating(1800, 1000)
+    period = 1 / b.fault_frequencies(op.rpm).bpfo_hz
+    even = simulate(b, OuterRaceDefect(0.6, 0.2), op, 0.25, FS).events.t_entry.dropna().diff().dropna()
+    assert even.to_numpy() == pytest.approx(period, rel=1e-6)
+    case = Case(b, OuterRaceDefect(0.6, 0.2), op, cage_slip=0.015, speed_ripple=0.03,
+                ball_offsets_deg=tuple(np.linspace(-0.5, 0.5, b.n_balls)))
+    r = simulate_batch([case], 0.25, FS)[0]
+    gaps = r.events.t_entry.dropna().diff().dropna().to_numpy()
+    # slip slows the cage on average; ripple and offsets spread the gaps (not periodic any more)
+    assert gaps.mean() == pytest.approx(period / (1 - 0.015), rel=0.01)
+    assert gaps.max() / gaps.min() > 1.03

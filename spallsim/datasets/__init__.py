@@ -1,10 +1,11 @@
 """Corpus data: the shard schema, atomic writers, readers (pyarrow, pandas, torch), real recordings."""
 
+from spallsim.datasets.cwru import read_cwru, read_cwru_recording
 from spallsim.datasets.readers import load, load_arrays, open_dataset, shard_files, signal_matrix
 from spallsim.datasets.writer import atomic_output, write_table_atomic
 
-__all__ = ["TorchWindows", "atomic_output", "load", "load_arrays", "open_dataset", "shard_files", "signal_matrix",
-           "write_table_atomic"]
+__all__ = ["TorchWindows", "atomic_output", "load", "load_arrays", "open_dataset", "read_cwru", "read_cwru_recording",
+           "shard_files", "signal_matrix", "write_table_atomic"]
 
 
 def __getattr__(name):

@@ -14,10 +14,10 @@ import pyarrow as pa
 
 #: Ground-truth ball passes inside a window, times in seconds from the window's start (NaN: the event
 #: did not occur or fell outside the simulated interval).
-EVENT_TYPE = pa.list_(pa.struct([
+EVENT_TYPE = pa.list_(pa.field("element", pa.struct([
     ("ball", pa.int32()), ("t_entry", pa.float64()), ("t_liftoff", pa.float64()), ("t_bottom", pa.float64()),
     ("t_exit_impact", pa.float64()), ("t_exit", pa.float64()),
-]))
+])))  # "element": Parquet's name for list items, so that a table reads back with the schema it was written with
 
 #: Scalar label columns with their Arrow types and units (the dataset card lists them).
 LABEL_COLUMNS = {
@@ -43,6 +43,8 @@ LABEL_COLUMNS = {
     "bsf_hz": (pa.float64(), "Hz", "ball spin frequency (once per revolution)"),
     "ftf_hz": (pa.float64(), "Hz", "fundamental train (cage) frequency (no slip)"),
     "cage_slip": (pa.float64(), "-", "fraction the cage lags its kinematic speed"),
+    "speed_ripple": (pa.float64(), "-", "relative amplitude of the once-per-cage-revolution speed fluctuation"),
+    "speed_ripple_phase_deg": (pa.float64(), "deg", "phase of that fluctuation against the cage angle"),
     "ball0_angle_deg": (pa.float64(), "deg", "angle of ball 0 from the load-zone centre at the window start"),
     "seed_entropy": (pa.string(), "-", "root seed (decimal): SeedSequence(seed_entropy, spawn_key=(sample_id,))"),
 }
@@ -62,7 +64,7 @@ def corpus_schema(n_samples: int, sensor_columns, with_clean: bool, metadata: di
     metadata : dict
         Provenance, stored as JSON under the schema metadata key ``spallsim``.
     """
-    window = pa.list_(pa.float32(), n_samples)
+    window = pa.list_(pa.field("element", pa.float32()), n_samples)
     fields = [pa.field("signal", window)] + ([pa.field("clean", window)] if with_clean else [])
     fields += [pa.field(name, typ) for name, (typ, _, _) in LABEL_COLUMNS.items()]
     fields += [pa.field(name, pa.float64()) for name in sensor_columns]

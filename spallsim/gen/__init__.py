@@ -1,10 +1,15 @@
-"""The bearing model (Moazen-Ahmadi & Howard 2013, as corrected in MODEL.md) and its integrator."""
+"""The bearing model (Moazen-Ahmadi & Howard 2013, as corrected in MODEL.md), its integrator, the sensor
+chain and corpus generation."""
 
 from spallsim.gen.bearing import CATALOG, Bearing, FaultFrequencies
+from spallsim.gen.corpus import generate, regenerate
 from spallsim.gen.parameters import Dynamics, Operating, OuterRaceDefect
+from spallsim.gen.sensor import SensorParams, measure
 from spallsim.gen.simulation import Case, SimulationResult, simulate, simulate_batch
+from spallsim.gen.spec import CorpusSpec, load_preset, load_spec
 
 __all__ = [
-    "CATALOG", "Bearing", "Case", "Dynamics", "FaultFrequencies", "Operating", "OuterRaceDefect",
-    "SimulationResult", "simulate", "simulate_batch",
+    "CATALOG", "Bearing", "Case", "CorpusSpec", "Dynamics", "FaultFrequencies", "Operating", "OuterRaceDefect",
+    "SensorParams", "SimulationResult", "generate", "load_preset", "load_spec", "measure", "regenerate", "simulate",
+    "simulate_batch",
 ]

@@ -1,8 +1,8 @@
 """Corpus generation: spec -> engine -> sensor chain -> labelled Parquet shards (Hugging Face layout).
 
 Every sample is a pure function of the spec and its ``sample_id``: its parameters come from the
-spec's plan (one SeedSequence child per sample), its cage phase, slip and noise from a second
-stream of the same child. Shards are slices of the plan, so the corpus is identical whatever the
+spec's plan (one SeedSequence child per sample), its cage phase, ball offsets, ripple phase and
+noise from a second stream of the same child. Shards are slices of the plan, so the corpus is identical whatever the
 worker count or scheduler, ``--resume`` finishes exactly what an uninterrupted run would have
 written, and :func:`regenerate` rebuilds one row on its own.
 """
@@ -33,7 +33,6 @@ from spallsim.gen.spec import CorpusSpec, load_spec
 
 G = 9.80665  # standard gravity [m/s^2]: signals are stored in g, as accelerometers (and CWRU) give them
 ROW_GROUP_ROWS = 32  # a row group is a few MB: random access reads little beyond the rows it needs
-SLIP_RANGE = (0.01, 0.02)  # cage slip of real bearings, drawn per sample unless the spec fixes it
 
 
 def sensor_columns(plan: pd.DataFrame) -> list[str]:
@@ -67,11 +66,12 @@ def _case(row, rng: np.random.Generator) -> Case:
     bearing = Bearing.from_catalog(row["bearing"])
     defect = None if row["fault"] == "healthy" else OuterRaceDefect(
         row["defect_length_mm"], row["defect_depth_mm"], row["defect_angle_deg"])
-    slip = row["cage_slip"] if "cage_slip" in row and np.isfinite(row["cage_slip"]) else rng.uniform(*SLIP_RANGE)
+    slip = float(row["cage_slip"])
     # per-ball offsets of the order of the slip: successive passes are unevenly spaced
     offsets = rng.uniform(-1.0, 1.0, bearing.n_balls) * slip * 360.0 / bearing.n_balls
     return Case(bearing, defect, Operating(row["rpm"], row["load_n"]), ball0_angle_deg=rng.uniform(-180.0, 180.0),
-                cage_slip=float(slip), ball_offsets_deg=tuple(offsets))
+                cage_slip=slip, ball_offsets_deg=tuple(offsets), speed_ripple=float(row["speed_ripple"]),
+                speed_ripple_phase_deg=rng.uniform(-180.0, 180.0))
 
 
 def simulate_rows(rows: pd.DataFrame, sensor_names, with_clean: bool, background=None) -> list[dict]:
@@ -97,6 +97,7 @@ def simulate_rows(rows: pd.DataFrame, sensor_names, with_clean: bool, background
             "ball_diameter_mm": b.ball_diameter_mm, "pitch_diameter_mm": b.pitch_diameter_mm,
             "contact_angle_deg": b.contact_angle_deg, "shaft_hz": ff.shaft_hz, "bpfo_hz": ff.bpfo_hz,
             "bpfi_hz": ff.bpfi_hz, "bsf_hz": ff.bsf_hz, "ftf_hz": ff.ftf_hz, "cage_slip": case.cage_slip,
+            "speed_ripple": case.speed_ripple, "speed_ripple_phase_deg": case.speed_ripple_phase_deg,
             "ball0_angle_deg": case.ball0_angle_deg, "seed_entropy": str(int(r["seed_entropy"])),
             "events": [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in e.items()}
                        for e in res.events.to_dict("records")],
@@ -163,10 +164,19 @@ def _write_table(table, out_dir: str, relpath: str) -> str:
     if "://" in out_dir:  # a cluster's shared store: through a pyarrow filesystem
         from pyarrow import fs
         filesystem, root = fs.FileSystem.from_uri(out_dir)
-        path = write_table_atomic(table, f"{root}/{relpath}", filesystem=filesystem, **options)
-        return content_checksum(pq.read_table(path, filesystem=filesystem))
-    path = write_table_atomic(table, Path(out_dir) / relpath, **options)
-    return content_checksum(pq.read_table(path))  # what is on disk, as --resume will read it
+        write_table_atomic(table, f"{root}/{relpath}", filesystem=filesystem, **options)
+    else:
+        write_table_atomic(table, Path(out_dir) / relpath, **options)
+    return content_checksum(table)  # the schema reads back unchanged, so --resume's checksums agree
+
+
+def _check_sensor_names(spec: CorpusSpec) -> None:
+    """Every ``[sensor]`` key must be a SensorParams field: a misspelt one would silently keep its default."""
+    from spallsim._validate import check_choice
+
+    names = [f.name for f in dataclasses.fields(sensor.SensorParams)]
+    for key in spec.sensor:
+        check_choice("sensor key", key, names)
 
 
 def _check_out_dir(out: Path, resume: bool, overwrite: bool) -> None:
@@ -188,6 +198,8 @@ def _run(todo, spec_toml, out_dir, with_clean, background_path, *, workers, sche
     """Run the shard tasks locally or on Dask; yield nothing, return [(relpath, rows, checksum)]."""
     from tqdm.auto import tqdm
 
+    # largest shards first: with a few shards per worker, the last to start must be the short ones
+    todo = sorted(todo, key=lambda t: -len(t[1]))
     args = [(spec_toml, rel, rows, out_dir, with_clean, background_path) for rel, rows in todo]
     bar = tqdm(total=total, initial=already, unit="sample", disable=not progress, smoothing=0.1)
     results = []
@@ -210,11 +222,11 @@ def _execute(args, workers: int, scheduler: str):
             numba.set_num_threads(threads)
         return
     if scheduler == "local":
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures import ThreadPoolExecutor, as_completed
 
-        # spawn, not fork: a forked numba thread pool can deadlock
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        # threads, not processes: the kernels release the GIL (nogil) and so do the FFTs and Parquet
+        # writes, and threads start in no time where a spawned process first reloads every kernel
+        with ThreadPoolExecutor(workers) as pool:
             yield from (f.result() for f in as_completed([pool.submit(_write_shard, *a) for a in args]))
         return
     from distributed import Client, LocalCluster, as_completed
@@ -259,6 +271,7 @@ def generate(spec: CorpusSpec, out_dir, *, workers: int | None = None, scheduler
         The manifest.
     """
     out = Path(out_dir)
+    _check_sensor_names(spec)
     _check_out_dir(out, resume, overwrite)
     plan = spec.plan()
     spec_toml = spec.to_toml()
@@ -362,9 +375,9 @@ each, units in their names (see `spallsim.gen.sensor.SensorParams`).
 
 Engine: the nonlinear dynamic model of Moazen-Ahmadi & Howard (2013) as corrected in spallsim's MODEL.md (inner
 race, resonator and every ball as degrees of freedom, Hertz contacts, the ball's finite size against the defect's
-sharp edges), started in static equilibrium, anti-aliased to fs_hz. Per window: a random cage phase, cage slip of
-1-2 % and per-ball offsets of the same order (so passes are not exactly periodic). Sensor chain
-(`spallsim.gen.sensor.measure`): transmission path modes, accelerometer, interference, broadband noise at
+sharp edges), started in static equilibrium, anti-aliased to fs_hz. Per window: a random cage phase, the spec's
+cage slip with per-ball offsets of the same order and its speed ripple (so passes are not exactly periodic).
+Sensor chain (`spallsim.gen.sensor.measure`): transmission path modes, accelerometer, interference, broadband noise at
 `snr_db`, impulsive noise, optional measured background, ADC. {sensor.SNR_DEFINITION}
 
 Reproducible: sample i uses `numpy.random.SeedSequence(root_seed).spawn(n_samples)[i]` (parameters from its first

@@ -27,13 +27,14 @@ FASTMATH = True
 #: Bearings integrated side by side. The lane loops run over this compile-time constant, so LLVM
 #: knows the trip count and vectorises each loop whole (measured 1.5x over a run-time count).
 LANES = 8
-JIT = dict(fastmath=True, error_model="numpy", cache=True)  # numpy error model: no branchy zero-division checks
+# numpy error model: no branchy zero-division checks; nogil: corpus workers run kernels in threads
+JIT = dict(fastmath=True, error_model="numpy", cache=True, nogil=True)
 
 # Parameter rows of P[row, lane] (SI). Masses are stored inverted: the right-hand side multiplies.
 IM_IN, K_S, C_S, IM_R, K_R, C_R, IM_B, C_ROL = 0, 1, 2, 3, 4, 5, 6, 7
 K_IN, K_OUT, K_EDGE, R_B, R_I, R_O, RHO_NOM, LOAD, GRAV, OMEGA = 8, 9, 10, 11, 12, 13, 14, 15, 16, 17
-DEPTH, EN_C, EN_S, EX_C, EX_S = 18, 19, 20, 21, 22
-N_PAR = 23
+DEPTH, EN_C, EN_S, EX_C, EX_S, RIP_S, RIP_C = 18, 19, 20, 21, 22, 23, 24
+N_PAR = 25
 
 # Contact diagnostics per defect-slot ball, diag[slot, row, lane]: signed deflections [m] (inner race,
 # surface under the centre: raceway or defect bottom, entry corner, exit corner), OUTSIDE for a ball
@@ -53,6 +54,17 @@ def hertz(k, d):
     """Hertz force K [d]_+^1.5 [N] for a deflection d [m] (compression positive)."""
     dp = max(d, 0.0)
     return k * dp * np.sqrt(dp)
+
+
+@nb.njit(inline="always", fastmath=FASTMATH)
+def cage_speed(Y, P, l):
+    """Cage angular speed [rad/s]: omega_c (1 + a sin(theta + phi)), a speed ripple locked to the cage angle.
+
+    RIP_S = a cos(phi) and RIP_C = a sin(phi) multiply the cage phasor (cos theta, sin theta), so the
+    ripple needs no state of its own and the ball angles integrate the actual speed.
+    """
+    ic = Y.shape[0] - 2
+    return P[OMEGA, l] * (1.0 + P[RIP_S, l] * Y[ic + 1, l] + P[RIP_C, l] * Y[ic, l])
 
 
 @nb.njit(inline="always", fastmath=FASTMATH)
@@ -125,7 +137,7 @@ def rhs(Y, P, CA, SA, slot, dY, diag):
             dY[nv, l] -= q_in * dx
             dY[nv + 1, l] -= q_in * dy
             touch = 1.0 if (d_in > 0.0) | (d_out > 0.0) else 0.0
-            om = P[OMEGA, l]
+            om = cage_speed(Y, P, l)
             ud = Y[nv + 3 + j, l]
             dY[3 + j, l] = ud
             dY[nv + 3 + j, l] = (rho * om * om - P[GRAV, l] * s + P[IM_B, l] * (
@@ -186,7 +198,7 @@ def rhs(Y, P, CA, SA, slot, dY, diag):
         dY[nv, l] = ax
         dY[nv + 1, l] = ay
         dY[nv + 2, l] = -f_res * P[IM_R, l] - ay
-        om = P[OMEGA, l]
+        om = cage_speed(Y, P, l)
         dY[ic, l] = -om * Y[ic + 1, l]
         dY[ic + 1, l] = om * Y[ic, l]
 

@@ -37,7 +37,7 @@ from spallsim.gen.equations import (
 )
 
 # The driver checks for NaN and inf, so it must not be compiled with fastmath's no-NaN assumption.
-DRIVER_JIT = dict(fastmath={"contract", "arcp", "nsz", "reassoc"}, error_model="numpy", cache=True)
+DRIVER_JIT = dict(fastmath={"contract", "arcp", "nsz", "reassoc"}, error_model="numpy", cache=True, nogil=True)
 
 # An embedded explicit pair, as arrays the driver reads: TAB row s (s < n_inner) gives stage s + 2
 # from K[0..5], row n_inner the propagated solution; ERR weights K[0..6] (K[6] = f(new solution),
@@ -402,7 +402,7 @@ def _dense_output(l, t_old, h, k_first, grid_dt, n_grid, gi, Y, Yn, K, dd, P, de
         gi[l] += 1
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(parallel=True, cache=True, nogil=True)
 def integrate_batch(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
                     dense_rows, out, trace, ev, n_ev, stats, n_threads, tab, err_w, dd, n_inner, q_exp):
     """Run :func:`integrate_group` over consecutive groups of LANES bearings on all cores.
@@ -422,7 +422,7 @@ def integrate_batch(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
                                    tab, err_w, dd, n_inner, q_exp)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _integrate_group_slice(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
                            dense_rows, out, trace, ev, n_ev, stats, a, tab, err_w, dd, n_inner, q_exp):
     """:func:`integrate_group` on lanes a .. a + LANES of the batch arrays."""

@@ -704,3 +704,10 @@ def measure(clean_m_s2, fs_hz: float, shaft_hz: float, params: SensorParams, rng
         "clipped_fraction": clipped,
     }
     return out.astype(np.float32), info
+
+
+def params_table_markdown() -> str:
+    """Markdown table of every :class:`SensorParams` key with its default (units are in the names)."""
+    lines = ["| key | default |", "|---|---|"]
+    lines += [f"| `{f.name}` | `{f.default}` |" for f in dataclasses.fields(SensorParams)]
+    return "\n".join(lines)

@@ -71,6 +71,9 @@ class Case:
         ball spacing before the defect centre, so that the window opens between two passes.
     cage_slip : float
         Fraction by which the cage lags its kinematic speed (real cages slip 1-2 %) [-].
+    speed_ripple, speed_ripple_phase_deg : float
+        Speed fluctuation: the cage speed is omega_c (1 + ripple sin(theta + phase)) with theta the
+        cage angle, one cycle per cage revolution [-], [deg]; events and ball angles follow it.
     ball_offsets_deg : tuple of float, optional
         Per-ball angular offsets from even spacing [deg], at most a quarter spacing: with slip they
         make successive passes unevenly spaced, so the fault signal is cyclostationary, not periodic.
@@ -83,6 +86,8 @@ class Case:
     ball0_angle_deg: float | None = None
     cage_slip: float = 0.0
     ball_offsets_deg: tuple | None = None
+    speed_ripple: float = 0.0
+    speed_ripple_phase_deg: float = 0.0
 
     def __post_init__(self):
         if not isinstance(self.bearing, Bearing):
@@ -94,6 +99,9 @@ class Case:
         if self.ball0_angle_deg is not None:
             check_range("ball0_angle_deg", self.ball0_angle_deg, -360.0, 360.0, low_open=False, high_open=False)
         check_range("cage_slip", self.cage_slip, 0.0, 0.2, low_open=False)
+        check_range("speed_ripple", self.speed_ripple, 0.0, 0.2, low_open=False)
+        check_range("speed_ripple_phase_deg", self.speed_ripple_phase_deg, -360.0, 360.0, low_open=False,
+                    high_open=False)
         if self.ball_offsets_deg is not None:
             if len(self.ball_offsets_deg) != self.bearing.n_balls:
                 raise ValueError(f"ball_offsets_deg has {len(self.ball_offsets_deg)} values; the bearing has "
@@ -260,6 +268,8 @@ def _case_columns(case: Case):
     p[eq.RHO_NOM] = b.r_outer_m - b.r_ball_m
     p[eq.LOAD], p[eq.GRAV] = op.load_n, dyn.gravity_m_s2
     p[eq.OMEGA] = b.cage_speed_rad_s(op.rpm) * (1.0 - case.cage_slip)
+    phase = math.radians(case.speed_ripple_phase_deg)
+    p[eq.RIP_S], p[eq.RIP_C] = case.speed_ripple * math.cos(phase), case.speed_ripple * math.sin(phase)
     centre = math.radians(-90.0 + (d.angle_deg if d else 0.0))
     half = 0.5 * d.length_mm * 1e-3 / b.r_outer_m if d else 0.0
     p[eq.DEPTH] = d.depth_mm * 1e-3 if d else 0.0
@@ -273,7 +283,7 @@ def _case_columns(case: Case):
     return p, ang, ball0, n_slot
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _equilibrium(P, CA, SA, ANG, Y, n_slot):
     """Static equilibrium of every lane, in place in Y (velocities zero, z = 0).
 
@@ -443,7 +453,8 @@ def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s, method):
     ev = np.full((N, max_ev, N_EV), np.nan)
     n_ev = np.zeros(N, dtype=np.int64)
     stats = np.zeros((N, N_STAT))
-    h_max = np.minimum(max_step_s, 0.5 * SLOT_MARGIN_RAD / np.maximum(P[eq.OMEGA], 1e-9))
+    top_speed = P[eq.OMEGA] * (1.0 + np.hypot(P[eq.RIP_S], P[eq.RIP_C]))
+    h_max = np.minimum(max_step_s, 0.5 * SLOT_MARGIN_RAD / np.maximum(top_speed, 1e-9))
     integrate_batch(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, H_MIN_S, grid_dt, n_slot,
                     np.array(rows, dtype=np.int64), out, trace, ev, n_ev, stats, nb.get_num_threads(),
                     *METHODS[method])

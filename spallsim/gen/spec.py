@@ -90,10 +90,11 @@ HOLDOUT_KEYS: tuple[str, ...] = ("rpm", "load_n", "defect_length_mm")
 #: The plan's fixed columns; sensor parameters follow, one column each.
 PLAN_COLUMNS: tuple[str, ...] = (
     "sample_id", "seed_entropy", "seed_spawn_key", "split", "fault", "bearing", "defect_length_mm",
-    "defect_depth_mm", "defect_angle_deg", "rpm", "load_n", "duration_s", "fs_hz",
+    "defect_depth_mm", "defect_angle_deg", "rpm", "load_n", "cage_slip", "speed_ripple", "duration_s", "fs_hz",
 )
 #: Slot of each drawn quantity in a sample's uniform stream; sensor parameters take slots from _N_FIXED_SLOTS on.
-_SLOTS = {"split": 0, "fault": 1, "bearing": 2, "length": 3, "depth": 4, "angle": 5, "rpm": 6, "load_n": 7}
+_SLOTS = {"split": 0, "fault": 1, "bearing": 2, "length": 3, "depth": 4, "angle": 5, "rpm": 6, "load_n": 7,
+          "cage_slip": 8, "speed_ripple": 9}
 _N_FIXED_SLOTS = len(_SLOTS)
 _SUM_TOL = 1e-9  # shares written as decimals (0.8 + 0.1 + 0.1) sum to 1 within a few ulps
 _NO_VALUE = object()
@@ -412,6 +413,11 @@ class Operating(_Model):
     rpm: Annotated[Distribution, Bounds(0.0, 60000.0, unit="rev/min")] = Field(description="shaft speed")
     load_n: Annotated[Distribution, Bounds(0.0, 1e6, low_open=False, unit="N")] = Field(
         description="static radial load")
+    cage_slip: Annotated[Distribution, Bounds(0.0, 0.2, low_open=False, unit="-")] = Field(
+        Uniform(low=0.01, high=0.02), description="fraction the cage lags its kinematic speed (per-ball offsets "
+                                                  "of the same order follow it)")
+    speed_ripple: Annotated[Distribution, Bounds(0.0, 0.2, low_open=False, unit="-")] = Field(
+        Fixed(value=0.0), description="speed fluctuation: relative amplitude of a once-per-cage-revolution ripple")
 
 
 class RandomSplit(_Model):
@@ -613,6 +619,8 @@ class CorpusSpec(_Model):
             cols[col] = np.where(healthy, np.nan, x)
         cols["rpm"] = self.operating.rpm.ppf(u[:, s["rpm"]])
         cols["load_n"] = self.operating.load_n.ppf(u[:, s["load_n"]])
+        cols["cage_slip"] = self.operating.cage_slip.ppf(u[:, s["cage_slip"]])
+        cols["speed_ripple"] = self.operating.speed_ripple.ppf(u[:, s["speed_ripple"]])
         cols["duration_s"] = np.full(n, self.window.duration_s)
         cols["fs_hz"] = np.full(n, self.window.fs_hz)
         for k, (name, dist) in enumerate(self.sensor.items()):
