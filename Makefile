@@ -14,6 +14,7 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 demo: $(STAMP)
+	mkdir -p $(OUT)
 	$(VENV)/bin/spallsim reproduce paper --out $(OUT)/paper
 	$(VENV)/bin/spallsim generate --preset quick --out $(OUT)/quick --overwrite
 	$(VENV)/bin/spallsim inspect $(OUT)/quick
