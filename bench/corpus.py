@@ -61,7 +61,7 @@ def engine_only_seconds(spec) -> float:
         t = time.perf_counter()
         for _, rows in corpus.shard_tasks(plan, spec.shard_size):
             records = [r for _, r in rows.iterrows()]
-            cases = [corpus._case(r, corpus._generation_rng(r)) for r in records]
+            cases = [corpus._case(r, corpus._generation_rng(r), spec.bearings) for r in records]
             simulate_batch(cases, spec.window.duration_s, spec.window.fs_hz)
         return time.perf_counter() - t
     finally:

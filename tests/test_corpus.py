@@ -172,3 +172,15 @@ def test_torch_windows_stream_every_window_once_across_workers(tiny):
     assert ds.classes == sorted(labels.fault.unique())
     reg = TorchWindows(out, "train", label="defect_length_mm", batch_size=4)
     assert next(iter(reg))[1].dtype == torch.float32
+
+
+def test_custom_bearing_geometry_in_a_spec(tmp_path):
+    spec = load_spec(SPEC.replace('names = ["6205"]', 'names = ["mine"]\n[bearings.custom.mine]\nn_balls = 10\n'
+                                  'ball_diameter_mm = 6.0\npitch_diameter_mm = 40.0').replace("n_samples = 10",
+                                                                                         "n_samples = 2"))
+    corpus.generate(spec, tmp_path / "c", workers=1, progress=False)
+    df = load(tmp_path / "c")
+    assert (df.bearing == "mine").all() and (df.n_balls == 10).all() and (df.ball_diameter_mm == 6.0).all()
+    with pytest.raises(ValueError, match="n_balls"):
+        load_spec(SPEC.replace('names = ["6205"]', 'names = ["big"]\n[bearings.custom.big]\nn_balls = 40\n'
+                               'ball_diameter_mm = 9.0\npitch_diameter_mm = 40.0'))

@@ -26,7 +26,6 @@ from spallsim import __version__
 from spallsim.datasets.schema import LABEL_COLUMNS, content_checksum, corpus_schema, rows_to_table
 from spallsim.datasets.writer import write_table_atomic
 from spallsim.gen import sensor
-from spallsim.gen.bearing import Bearing
 from spallsim.gen.parameters import Operating, OuterRaceDefect
 from spallsim.gen.simulation import Case, simulate_batch
 from spallsim.gen.spec import CorpusSpec, load_spec
@@ -62,8 +61,8 @@ def _generation_rng(row) -> np.random.Generator:
     return np.random.default_rng(seq)
 
 
-def _case(row, rng: np.random.Generator) -> Case:
-    bearing = Bearing.from_catalog(row["bearing"])
+def _case(row, rng: np.random.Generator, bearings) -> Case:
+    bearing = bearings.bearing(row["bearing"])
     defect = None if row["fault"] == "healthy" else OuterRaceDefect(
         row["defect_length_mm"], row["defect_depth_mm"], row["defect_angle_deg"])
     slip = float(row["cage_slip"])
@@ -74,14 +73,16 @@ def _case(row, rng: np.random.Generator) -> Case:
                 speed_ripple_phase_deg=rng.uniform(-180.0, 180.0))
 
 
-def simulate_rows(rows: pd.DataFrame, sensor_names, with_clean: bool, background=None) -> list[dict]:
+def simulate_rows(rows: pd.DataFrame, bearings, sensor_names, with_clean: bool, background=None) -> list[dict]:
     """Simulate the plan rows (one engine batch) and pass each through its sensor chain.
+
+    ``bearings`` is the spec's :class:`~spallsim.gen.spec.Bearings` (it resolves custom geometries).
 
     Returns one dict per row with every schema column (``signal`` and ``clean`` in g).
     """
     records = [r for _, r in rows.iterrows()]
     rngs = [_generation_rng(r) for r in records]
-    cases = [_case(r, g) for r, g in zip(records, rngs, strict=True)]
+    cases = [_case(r, g, bearings) for r, g in zip(records, rngs, strict=True)]
     duration_s, fs_hz = float(records[0]["duration_s"]), float(records[0]["fs_hz"])
     results = simulate_batch(cases, duration_s, fs_hz)
     out = []
@@ -128,7 +129,7 @@ def _write_shard(spec_toml: str, relpath: str, rows: pd.DataFrame, out_dir: str,
         sig, fs, _ = read_cwru_recording(background_path)
         background = (sig, fs)
     names = sensor_columns(rows)
-    table = rows_to_table(simulate_rows(rows, names, with_clean, background),
+    table = rows_to_table(simulate_rows(rows, spec.bearings, names, with_clean, background),
                           corpus_schema(round(spec.window.duration_s * spec.window.fs_hz), _extra_columns(names),
                                         with_clean,
                                         _provenance(spec, with_clean, _name(background_path))))
@@ -334,7 +335,7 @@ def regenerate(out_dir, sample_id: int) -> dict:
     numba_threads = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
-        return simulate_rows(rows, sensor_columns(rows), manifest["with_clean"], background)[0]
+        return simulate_rows(rows, spec.bearings, sensor_columns(rows), manifest["with_clean"], background)[0]
     finally:
         numba.set_num_threads(numba_threads)
 

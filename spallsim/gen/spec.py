@@ -370,30 +370,60 @@ class Window(_Model):
         48000.0, description="output sampling rate")
 
 
-class Bearings(_Model):
-    """Catalog bearings to draw from."""
+class CustomBearing(_Model):
+    """A user-defined bearing geometry (``spallsim.gen.Bearing``), named in ``bearings.names``."""
 
-    names: list[str] = Field(min_length=1, description=f"catalog names ({', '.join(CATALOG)}); a bare list "
-                                                       f"`bearings = [...]` means this")
+    n_balls: int = Field(description="number of balls")
+    ball_diameter_mm: float = Field(description="ball diameter D_b [mm]")
+    pitch_diameter_mm: float = Field(description="pitch diameter D_p [mm]")
+    contact_angle_deg: float = Field(0.0, description="nominal contact angle [deg]")
+    clearance_um: float = Field(0.0, description="radial clearance [um]")
+
+    @_model_validator(mode="after")
+    def _fits(self):
+        try:
+            Bearing(**self.model_dump())
+        except ValueError as exc:
+            raise SpecError([((), _NO_VALUE, str(exc))]) from None
+        return self
+
+
+class Bearings(_Model):
+    """Bearings to draw from: catalog names and user-defined geometries."""
+
+    names: list[str] = Field(min_length=1, description=f"catalog names ({', '.join(CATALOG)}) or names defined "
+                                                       f"under `custom`; a bare list `bearings = [...]` means this")
     weights: list[Number] | None = Field(None, description="probability of each bearing, summing to 1; equal "
                                                            "if omitted")
+    custom: dict[str, CustomBearing] = Field(default_factory=dict, description="user-defined geometries: "
+                                             "`[bearings.custom.NAME]` with n_balls, ball_diameter_mm, "
+                                             "pitch_diameter_mm, contact_angle_deg, clearance_um")
 
     @_model_validator(mode="after")
     def _known(self):
-        lines = [(("names", i), n, _unknown(n, CATALOG)) for i, n in enumerate(self.names) if n not in CATALOG]
+        known = [*CATALOG, *self.custom]
+        lines = [(("names", i), n, _unknown(n, known)) for i, n in enumerate(self.names) if n not in known]
         lines += [(("names", i), n, "is listed twice") for i, n in enumerate(self.names) if n in self.names[:i]]
+        lines += [(("custom", n), _NO_VALUE, "shadows a catalog bearing; choose another name")
+                  for n in self.custom if n in CATALOG]
         lines += _check_weights(self.weights, len(self.names), "bearings")
         if lines:
             raise SpecError(lines)
         return self
 
+    def bearing(self, name: str) -> Bearing:
+        """The :class:`~spallsim.gen.Bearing` of a listed name."""
+        if name in self.custom:
+            return Bearing(name=name, **self.custom[name].model_dump())
+        return Bearing.from_catalog(name)
+
     def ball_radii_mm(self) -> dict:
         """Ball radius r_b of each bearing [mm]."""
-        return {n: CATALOG[n]["ball_diameter_mm"] / 2 for n in self.names}
+        return {n: self.bearing(n).ball_diameter_mm / 2 for n in self.names}
 
     def max_lengths_mm(self) -> dict:
         """Longest outer-race defect each bearing holds, a 90 deg span [mm] (``OuterRaceDefect.check_fits``)."""
-        return {n: 0.25 * math.pi * Bearing.from_catalog(n).r_outer_m * 1e3 for n in self.names}
+        return {n: 0.25 * math.pi * self.bearing(n).r_outer_m * 1e3 for n in self.names}
 
 
 class Defect(_Model):
@@ -488,7 +518,7 @@ class CorpusSpec(_Model):
         description="number of samples")
     window: Window = Field(default_factory=Window, description="recorded window")
     bearings: Bearings = Field(default_factory=lambda: Bearings(names=["6205"]),
-                               description="catalog bearings to draw from")
+                               description="bearings to draw from (catalog or custom)")
     faults: dict[FaultClass, Share] = Field(description=f"share of each fault class ({', '.join(FAULT_CLASSES)}); "
                                                         f"absent classes have share 0; the shares sum to 1")
     defect: Defect | None = Field(None, validate_default=True,
