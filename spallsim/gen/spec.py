@@ -884,6 +884,8 @@ def _error_lines(err: dict) -> list[str]:
         return [_line(path, value, "is neither a number nor a {dist = ...} table" if is_dist
                       else _TYPE_MESSAGES[typ])]
     message = str(error) if error is not None else err["msg"][0].lower() + err["msg"][1:]
+    if not path:  # a whole-spec check: its message names the fields itself, the input is the whole document
+        return [message]
     return [_line(path, value, message)]
 
 
