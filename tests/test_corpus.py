@@ -184,3 +184,13 @@ def test_custom_bearing_geometry_in_a_spec(tmp_path):
     with pytest.raises(ValueError, match="n_balls"):
         load_spec(SPEC.replace('names = ["6205"]', 'names = ["big"]\n[bearings.custom.big]\nn_balls = 40\n'
                                'ball_diameter_mm = 9.0\npitch_diameter_mm = 40.0'))
+
+
+def test_engine_and_generation_import_neither_torch_nor_sklearn():
+    import subprocess
+    import sys
+
+    code = ("import sys, spallsim.gen, spallsim.gen.corpus, spallsim.datasets, spallsim.cli; "
+            "print(sorted(m for m in ('torch', 'sklearn') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

@@ -1,5 +1,19 @@
-"""Estimators of defect presence, type and size; the paper's timing rule is the classical one."""
+"""Estimators of defect presence, type and size; the paper's timing rule is the classical one.
+
+The envelope estimators need scikit-learn (the optional ``ml`` extra); they are imported when first used,
+so the timing rule and everything that relies on it work without it.
+"""
 
 from spallsim.models.timing import defect_length_from_events, eq17_length_mm
 
-__all__ = ["defect_length_from_events", "eq17_length_mm"]
+_ENVELOPE = ("EnvelopeClassifier", "EnvelopeFeatures", "EnvelopeRegressor", "Kurtogram", "bpfo_score",
+             "fast_kurtogram", "order_spectrum", "squared_envelope_spectrum")
+
+__all__ = [*_ENVELOPE, "defect_length_from_events", "eq17_length_mm"]
+
+
+def __getattr__(name):
+    if name in _ENVELOPE:
+        from spallsim.models import envelope
+        return getattr(envelope, name)
+    raise AttributeError(f"module 'spallsim.models' has no attribute {name!r}")
