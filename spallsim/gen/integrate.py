@@ -423,6 +423,17 @@ def integrate_batch(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
 
 
 @nb.njit(cache=True, nogil=True)
+def integrate_serial(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
+                     dense_rows, out, trace, ev, n_ev, stats, tab, err_w, dd, n_inner, q_exp):
+    """:func:`integrate_batch` in the calling thread only: no parallel region to start, for callers
+    that are themselves one of several worker threads (corpus generation)."""
+    for g in range(Y0.shape[1] // LANES):
+        _integrate_group_slice(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt,
+                               n_slot, dense_rows, out, trace, ev, n_ev, stats, g * LANES,
+                               tab, err_w, dd, n_inner, q_exp)
+
+
+@nb.njit(cache=True, nogil=True)
 def _integrate_group_slice(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
                            dense_rows, out, trace, ev, n_ev, stats, a, tab, err_w, dd, n_inner, q_exp):
     """:func:`integrate_group` on lanes a .. a + LANES of the batch arrays."""

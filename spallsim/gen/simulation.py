@@ -36,6 +36,7 @@ from spallsim.gen.integrate import (
     ST_REJECTED,
     choose_slots,
     integrate_batch,
+    integrate_serial,
 )
 from spallsim.gen.parameters import Dynamics, Operating, OuterRaceDefect
 
@@ -455,9 +456,13 @@ def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s, method):
     stats = np.zeros((N, N_STAT))
     top_speed = P[eq.OMEGA] * (1.0 + np.hypot(P[eq.RIP_S], P[eq.RIP_C]))
     h_max = np.minimum(max_step_s, 0.5 * SLOT_MARGIN_RAD / np.maximum(top_speed, 1e-9))
-    integrate_batch(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, H_MIN_S, grid_dt, n_slot,
-                    np.array(rows, dtype=np.int64), out, trace, ev, n_ev, stats, nb.get_num_threads(),
-                    *METHODS[method])
+    arrays = (P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, H_MIN_S, grid_dt, n_slot,
+              np.array(rows, dtype=np.int64), out, trace, ev, n_ev, stats)
+    threads = nb.get_num_threads()
+    if threads == 1:
+        integrate_serial(*arrays, *METHODS[method])
+    else:
+        integrate_batch(*arrays, threads, *METHODS[method])
     for i in range(n):
         if stats[i, ST_FAILED]:
             raise FloatingPointError(
