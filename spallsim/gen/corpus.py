@@ -196,7 +196,7 @@ def _check_out_dir(out: Path, resume: bool, overwrite: bool) -> None:
 
 
 def _run(todo, spec_toml, out_dir, with_clean, background_path, *, workers, scheduler, progress, total, already):
-    """Run the shard tasks locally or on Dask; yield nothing, return [(relpath, rows, checksum)]."""
+    """Run the shard tasks locally or on Dask with a progress bar; returns [(relpath, rows, checksum)]."""
     from tqdm.auto import tqdm
 
     # largest shards first: with a few shards per worker, the last to start must be the short ones
