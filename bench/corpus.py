@@ -4,7 +4,8 @@
 
 End to end is ``spallsim.gen.corpus.generate`` (engine, sensor chain, Arrow tables, zstd Parquet,
 manifest, card) in signal-seconds per second; engine-only simulates the same samples' cases with
-``simulate_batch`` in one thread, in the same run. The last line is
+``simulate_batch`` in one thread, in the same run. Three interleaved rounds; each ratio is the median of its
+per-round ratios. The last line is
 ``e2e_over_engine=<x> two_workers_over_one=<y>``.
 """
 
@@ -83,14 +84,20 @@ def main():
     spec = load_spec(SPEC.format(n=n, window=window))
     signal_s = n * window
     generate_seconds(load_spec(SPEC.format(n=2, window=0.05)), 1)  # compile / load the kernels first
-    engine = np.median([engine_only_seconds(spec) for _ in range(2)])
-    one = np.median([generate_seconds(spec, 1) for _ in range(2)])
-    two = np.median([generate_seconds(spec, 2) for _ in range(2)])
-    print(f"{n} windows x {window:g} s = {signal_s:g} signal-s")
+    # interleaved rounds: this machine's speed drifts by 10-30 % over minutes, so each ratio is taken
+    # within one round and the median over rounds is reported
+    rounds = []
+    for _ in range(3):
+        rounds.append((engine_only_seconds(spec), generate_seconds(spec, 1), generate_seconds(spec, 2)))
+    engine, one, two = (np.median(col) for col in zip(*rounds, strict=True))
+    print(f"{n} windows x {window:g} s = {signal_s:g} signal-s; rounds (engine, 1 worker, 2 workers) [s]: "
+          + ", ".join(f"({e:.1f}, {a:.1f}, {b:.1f})" for e, a, b in rounds))
     print(f"engine only (1 thread): {signal_s / engine:.2f} signal-s/s ({engine:.2f} s)")
     print(f"end to end, 1 worker:   {signal_s / one:.2f} signal-s/s ({one:.2f} s)")
     print(f"end to end, 2 workers:  {signal_s / two:.2f} signal-s/s ({two:.2f} s)")
-    print(f"e2e_over_engine={engine / one:.2f} two_workers_over_one={one / two:.2f}")
+    e2e = np.median([e / a for e, a, _ in rounds])
+    scale = np.median([a / b for _, a, b in rounds])
+    print(f"e2e_over_engine={e2e:.2f} two_workers_over_one={scale:.2f}")
 
 
 if __name__ == "__main__":
