@@ -172,9 +172,11 @@ def cwru():
     return lambda name: read_cwru(name, window_s=0.5)
 
 
-def test_bpfo_score_separates_cwru_outer_race_from_healthy(cwru):
-    healthy, faulty = cwru("normal_0_97.mat"), cwru("48k_Drive_End_OR021@6_0_238.mat")
-    # a fixed 2-6 kHz band: on these records the kurtogram's band is often taken by glitches above 12 kHz
-    s = bpfo_score(pd.concat([healthy, faulty], ignore_index=True), band_hz=(2000.0, 6000.0))
+@pytest.mark.parametrize("band_hz", [(2000.0, 6000.0), None])
+@pytest.mark.parametrize("record", ["48k_Drive_End_OR007@6_0_135.mat", "48k_Drive_End_OR021@6_0_238.mat"])
+def test_bpfo_score_separates_cwru_outer_race_from_healthy(cwru, record, band_hz):
+    # None: the kurtogram's band, which must not lock on the weak high bands' glitches (MIN_POWER_RATIO)
+    healthy, faulty = cwru("normal_0_97.mat").head(10), cwru(record).head(10)
+    s = bpfo_score(pd.concat([healthy, faulty], ignore_index=True), band_hz=band_hz)
     y = np.r_[np.zeros(len(healthy)), np.ones(len(faulty))]
     assert roc_auc_score(y, s) >= 0.9

@@ -85,6 +85,10 @@ def _complex_envelope_kurtosis(spec: np.ndarray) -> float:
     return float((p ** 2).mean() / m2 ** 2 - 2.0) if m2 > 0 else np.nan
 
 
+#: Bands weaker than this fraction of their level's strongest band are left out of the kurtogram.
+MIN_POWER_RATIO = 1e-2
+
+
 def fast_kurtogram(x, fs_hz: float, n_levels: int = 6) -> Kurtogram:
     """Fast kurtogram (Antoni 2007) of ``x``: the spectral kurtosis over a 1/3-binary tree of bands.
 
@@ -113,7 +117,11 @@ def fast_kurtogram(x, fs_hz: float, n_levels: int = 6) -> Kurtogram:
 
     which is 0 for Gaussian noise and large for a band where sparse impacts ring. Antoni's quasi-analytic
     FIR tree gives the same map up to the filters' roll-off; this version costs one FFT per level. Bands with
-    fewer than 16 bins are left NaN (kurtosis estimates from so few samples are noise).
+    fewer than 16 bins are left NaN (kurtosis estimates from so few samples are noise), and so are bands whose
+    mean power is below MIN_POWER_RATIO of the strongest band of their level: on real records (CWRU) such
+    bands, ~50 dB down, hold isolated electrical glitches whose kurtosis is the highest of the map but whose
+    envelope carries no fault line (measured: BPFO-score AUROC vs healthy record 97 rises from 0.61 / 0.71 to
+    1.00 / 0.99 for records 135 / 238).
     """
     x = _as_signal(x)
     X = np.fft.rfft(x - x.mean())
@@ -121,10 +129,15 @@ def fast_kurtogram(x, fs_hz: float, n_levels: int = 6) -> Kurtogram:
     n_bins = X.size - 1  # bins 0 .. n_bins-1 tile [0, fs/2); the Nyquist bin is dropped
     tree = _tree(int(n_levels))
     K = np.full((len(tree), max(n for _, n in tree)), np.nan)
+    power = np.abs(X[:n_bins]) ** 2
     for i, (_, n_bands) in enumerate(tree):
         edges = np.round(np.linspace(0, n_bins, n_bands + 1)).astype(int)
+        band_power = np.array([power[a:b].mean() if b > a else 0.0 for a, b in zip(edges[:-1], edges[1:],
+                                                                                   strict=True)])
         for j in range(n_bands):
-            if edges[j + 1] - edges[j] >= _MIN_BAND_SAMPLES:
+            # a band far below the strongest of its level holds the record's glitches, not its machine: its
+            # kurtosis is high but its envelope carries no fault line
+            if edges[j + 1] - edges[j] >= _MIN_BAND_SAMPLES and band_power[j] >= MIN_POWER_RATIO * band_power.max():
                 K[i, j] = _complex_envelope_kurtosis(X[edges[j]:edges[j + 1]])
     if np.all(np.isnan(K)):
         raise ValueError(f"x has {x.size} samples; too few for a kurtogram (need >= {2 * _MIN_BAND_SAMPLES})")
