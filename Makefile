@@ -20,7 +20,7 @@ demo: $(STAMP)
 	$(VENV)/bin/spallsim inspect $(OUT)/quick
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check spallsim tests bench
+	$(VENV)/bin/ruff check spallsim tests bench scripts
 
 test: $(STAMP) lint
 	$(PY) -m pytest -q
