@@ -7,15 +7,8 @@ from sklearn.base import clone
 from sklearn.metrics import roc_auc_score
 
 from spallsim.gen import Bearing
-from spallsim.models.envelope import (
-    EnvelopeClassifier,
-    EnvelopeFeatures,
-    EnvelopeRegressor,
-    bpfo_score,
-    fast_kurtogram,
-    order_spectrum,
-    squared_envelope_spectrum,
-)
+from spallsim.models.envelope import EnvelopeClassifier, EnvelopeFeatures, EnvelopeRegressor, bpfo_score
+from spallsim.models.spectra import fast_kurtogram, order_spectrum, squared_envelope_spectrum
 
 FS = 48000.0
 B6205 = Bearing.from_catalog("6205")

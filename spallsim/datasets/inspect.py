@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import signal as sps
 
 from spallsim.datasets.readers import load_arrays
+from spallsim.models.spectra import squared_envelope_spectrum
 
 
 def label_summary(corpus_dir) -> pd.DataFrame:
@@ -22,20 +22,6 @@ def label_summary(corpus_dir) -> pd.DataFrame:
         "length_mm": g["defect_length_mm"].agg(lambda x: "-" if x.isna().all() else f"{x.min():.2f}-{x.max():.2f}"),
         "snr_db": g["snr_db"].agg(lambda x: f"{x.min():.0f}-{x.max():.0f}"),
     })
-
-
-def squared_envelope_spectrum(x: np.ndarray, fs_hz: float, band_hz=(2000.0, 10000.0)):
-    """Squared envelope spectrum of ``x`` after a band-pass [Hz]: (frequencies [Hz], amplitude).
-
-    Notes
-    -----
-    SES(f) = |FFT(|hilbert(bandpass(x))|^2 - mean)| / n (Randall & Antoni 2011); fault impacts that
-    excite the band show as lines at their repetition frequency.
-    """
-    sos = sps.butter(4, [band_hz[0], min(band_hz[1], 0.45 * fs_hz)], btype="bandpass", fs=fs_hz, output="sos")
-    env = np.abs(sps.hilbert(sps.sosfiltfilt(sos, x))) ** 2
-    spec = np.abs(np.fft.rfft(env - env.mean())) / len(env)
-    return np.fft.rfftfreq(len(env), 1.0 / fs_hz), spec
 
 
 def plot_classes(corpus_dir, out_dir) -> list[Path]:
@@ -60,7 +46,7 @@ def plot_classes(corpus_dir, out_dir) -> list[Path]:
                     ax_t.axvline(e[key] * 1e3, color=color, lw=0.8, ls="--")
         ax_t.set(xlabel="time [ms] (green: entry, red: exit impact)", ylabel="signal [g]",
                  title=f"{fault}: sample {r.sample_id}, {r.rpm:.0f} rpm")
-        f, s = squared_envelope_spectrum(X[i].astype(float), r.fs_hz)
+        f, s = squared_envelope_spectrum(X[i].astype(float), r.fs_hz, band_hz=(2000.0, 10000.0))
         keep = f < 8 * r.bpfi_hz
         ax_f.plot(f[keep], s[keep], lw=0.7, color="k")
         for name, freq, color in (("BPFO", r.bpfo_hz, "tab:red"), ("BPFI", r.bpfi_hz, "tab:blue"),
