@@ -16,7 +16,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numba
 import numpy as np
 
 from spallsim.gen import corpus
@@ -56,17 +55,13 @@ test = 0.1
 def engine_only_seconds(spec) -> float:
     """Wall time of the engine alone on the corpus' cases, one thread, shard by shard."""
     plan = spec.plan()
-    threads = numba.get_num_threads()
-    numba.set_num_threads(1)
-    try:
+    with corpus._one_engine_thread():
         t = time.perf_counter()
         for _, rows in corpus.shard_tasks(plan, spec.shard_size):
             records = [r for _, r in rows.iterrows()]
             cases = [corpus._case(r, corpus._generation_rng(r), spec.bearings) for r in records]
             simulate_batch(cases, spec.window.duration_s, spec.window.fs_hz)
         return time.perf_counter() - t
-    finally:
-        numba.set_num_threads(threads)
 
 
 def generate_seconds(spec, workers: int) -> float:

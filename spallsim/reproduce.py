@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from spallsim.datasets import atomic_output
+from spallsim.datasets import atomic_output, write_text_atomic
 from spallsim.gen import Bearing, Case, Operating, OuterRaceDefect, simulate_batch
 from spallsim.models import eq17_length_mm
 
@@ -71,11 +71,6 @@ def new_figure(**kwargs):
 def save_figure(fig, path) -> None:
     with atomic_output(path) as tmp:
         fig.savefig(tmp, format="png", dpi=130)
-
-
-def _write_text(text: str, path) -> None:
-    with atomic_output(path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
 
 
 def check_out_dir(out_dir) -> Path:
@@ -466,5 +461,5 @@ def reproduce_paper(out_dir) -> dict:
     plot_pass(res1, a1, files[0], title=f"cf. paper Fig. 5: {res1.case.describe()}", wideband=wide1)
     plot_pass(res2, a2, files[1], neighbours=True, title=f"cf. paper Fig. 7: {res2.case.describe()}",
               wideband=wide2)
-    _write_text(paper_table(a1, a2, PAPER_FS_HZ), files[2])
+    write_text_atomic(files[2], paper_table(a1, a2, PAPER_FS_HZ))
     return {"case1": a1, "case2": a2, "files": [str(f) for f in files]}

@@ -47,6 +47,13 @@ def atomic_output(path):
         tmp.unlink(missing_ok=True)
 
 
+def write_text_atomic(path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path``, atomically (see :func:`atomic_output`)."""
+    with atomic_output(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return Path(path)
+
+
 def write_table_atomic(table: pa.Table, path, *, filesystem=None, compression: str = "zstd", **parquet_options):
     """Write ``table`` to ``path`` as Parquet, atomically.
 

@@ -9,6 +9,7 @@ written, and :func:`regenerate` rebuilds one row on its own.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -24,7 +25,7 @@ import pyarrow.parquet as pq
 
 from spallsim import __version__
 from spallsim.datasets.schema import LABEL_COLUMNS, content_checksum, corpus_schema, rows_to_table
-from spallsim.datasets.writer import write_table_atomic
+from spallsim.datasets.writer import write_table_atomic, write_text_atomic
 from spallsim.gen import sensor
 from spallsim.gen.parameters import Operating, OuterRaceDefect
 from spallsim.gen.simulation import Case, simulate_batch
@@ -216,11 +217,8 @@ def _run(todo, spec_toml, out_dir, with_clean, background_path, *, workers, sche
 def _execute(args, workers: int, scheduler: str):
     """Results of ``_write_shard(*a)`` for each ``a``, in completion order."""
     if scheduler == "local" and workers == 1:
-        threads = numba.get_num_threads()
-        try:
+        with _one_engine_thread():
             yield from (_write_shard(*a) for a in args)
-        finally:
-            numba.set_num_threads(threads)
         return
     if scheduler == "local":
         from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -283,17 +281,17 @@ def generate(spec: CorpusSpec, out_dir, *, workers: int | None = None, scheduler
     (out / "data").mkdir(parents=True, exist_ok=True)
     for stale in (out / "data").glob(".*.tmp"):  # a killed run's temporary files
         stale.unlink()
-    _write_text(out / "spec.toml", spec_toml)
+    write_text_atomic(out / "spec.toml", spec_toml)
     tasks = shard_tasks(plan, spec.shard_size)
     done = {rel: _existing(out / rel) for rel, _ in tasks if resume and (out / rel).exists()}
     todo = [(rel, rows) for rel, rows in tasks if rel not in done]
     t0 = time.perf_counter()
     results = _run(todo, spec_toml, str(out), with_clean, background_path, workers=workers, scheduler=scheduler,
                    progress=progress, total=len(plan), already=sum(n for n, _ in done.values()))
-    shards = {**{rel: v for rel, v in done.items()}, **{rel: (n, c) for rel, n, c in results}}
+    shards = {**done, **{rel: (n, c) for rel, n, c in results}}
     manifest = _manifest(spec, spec_toml, tasks, shards, with_clean, background_path, time.perf_counter() - t0)
-    _write_text(out / "README.md", dataset_card(spec, manifest, plan))
-    _write_text(out / "manifest.json", json.dumps(manifest, indent=1))
+    write_text_atomic(out / "README.md", dataset_card(spec, manifest, plan))
+    write_text_atomic(out / "manifest.json", json.dumps(manifest, indent=1))
     return manifest
 
 
@@ -314,30 +312,29 @@ def _manifest(spec, spec_toml, tasks, shards, with_clean, background_path, secon
     }
 
 
-def _write_text(path: Path, text: str) -> None:
-    from spallsim.datasets.writer import atomic_output
-    with atomic_output(path) as tmp:
-        tmp.write_text(text)
-
-
 def regenerate(out_dir, sample_id: int) -> dict:
     """Rebuild one row of a generated corpus exactly, from its spec and ``sample_id`` alone."""
     out = Path(out_dir)
     manifest = json.loads((out / "manifest.json").read_text())
     spec = load_spec(manifest["spec_toml"])
-    plan = spec.plan()
-    if not 0 <= sample_id < len(plan):
-        raise ValueError(f"sample_id={sample_id!r} is out of range; valid range is [0, {len(plan) - 1}]")
-    rows = plan.iloc[[sample_id]]
-    background = None
+    if not 0 <= sample_id < spec.n_samples:
+        raise ValueError(f"sample_id={sample_id!r} is out of range; valid range is [0, {spec.n_samples - 1}]")
     if manifest.get("background"):
         raise ValueError("this corpus adds a measured background; regenerate needs its recording (not stored)")
-    numba_threads = numba.get_num_threads()
+    rows = spec.plan([sample_id])  # row i of the plan depends on i alone
+    with _one_engine_thread():
+        return simulate_rows(rows, spec.bearings, sensor_columns(rows), manifest["with_clean"])[0]
+
+
+@contextlib.contextmanager
+def _one_engine_thread():
+    """Run the engine single-threaded in this thread (as a corpus worker does), then restore."""
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
     try:
-        numba.set_num_threads(1)
-        return simulate_rows(rows, spec.bearings, sensor_columns(rows), manifest["with_clean"], background)[0]
+        yield
     finally:
-        numba.set_num_threads(numba_threads)
+        numba.set_num_threads(threads)
 
 
 def dataset_card(spec: CorpusSpec, manifest: dict, plan: pd.DataFrame) -> str:
