@@ -1,4 +1,4 @@
-"""Command line: ``spallsim simulate`` (one run to Parquet) and ``spallsim reproduce paper``.
+"""Command line: ``spallsim simulate | generate | inspect | train | evaluate | reproduce``.
 
 Every argument is checked before any simulation starts; a bad one ends the command with one line
 ``spallsim: error: <message>`` on stderr, exit status 2, and no file written.
@@ -16,6 +16,7 @@ from pathlib import Path
 import pyarrow as pa
 
 from spallsim import __version__, reproduce
+from spallsim._validate import check_choice
 from spallsim.datasets import write_table_atomic
 from spallsim.gen import Bearing, Case, Operating, OuterRaceDefect, simulate_batch
 
@@ -59,6 +60,23 @@ def _build_parser() -> argparse.ArgumentParser:
     ins = sub.add_parser("inspect", help="summarise a corpus and plot one window per class")
     ins.add_argument("corpus", type=Path, help="corpus folder")
     ins.add_argument("--plots", type=Path, help="folder for <class>.png (default CORPUS/plots)")
+    tr = sub.add_parser("train", help="train a baseline model on a corpus and save it")
+    tr.add_argument("--data", type=Path, required=True, help="corpus folder (its train and validation splits)")
+    tr.add_argument("--model", required=True, help="envelope or cnn")
+    tr.add_argument("--task", required=True, help="detect (fault class) or size (defect length [mm])")
+    tr.add_argument("--out", type=Path, required=True, help="model folder to write")
+    tr.add_argument("--seed", type=int, default=0, help="model seed (default 0)")
+    tr.add_argument("--overwrite", action="store_true", help="replace an existing model folder")
+    tr.add_argument("--no-progress", action="store_true", help="no progress bars")
+    ev = sub.add_parser("evaluate", help="score saved models on a corpus split or on real recordings; "
+                                         "'evaluate timing' runs the timing-rule study")
+    ev.add_argument("study", nargs="?", help="timing: the timing-rule study (sweeps the engine)")
+    ev.add_argument("--model", type=Path, action="append", default=[], help="model folder (repeatable)")
+    ev.add_argument("--data", type=Path, help="corpus folder to score on")
+    ev.add_argument("--split", default="test", help="split of --data (default test)")
+    ev.add_argument("--real", nargs="+", metavar="ARG", help="cwru [DIR]: the CWRU recordings (default folder "
+                                                              "shared/data/cwru beside the repository)")
+    ev.add_argument("--out", type=Path, required=True, help="report folder")
     rep = sub.add_parser("reproduce", help="reproduce a published result")
     rep.add_argument("target", choices=["paper"], help="paper: Moazen-Ahmadi & Howard (2013), Figs. 5 and 7")
     rep.add_argument("--out", type=Path, required=True, help="output folder")
@@ -182,6 +200,54 @@ def _inspect(args) -> None:
         print(f"wrote {path}")
 
 
+def _train(args) -> None:
+    from spallsim.models import training
+
+    meta = training.train(args.data, args.model, args.task, args.out, progress=not args.no_progress,
+                          overwrite=args.overwrite, random_state=args.seed)
+    print(f"{args.out}: {meta['class']} trained on {meta['training']['rows']} windows of {args.data}")
+    for key, value in meta["validation"].items():
+        if isinstance(value, float):
+            print(f"validation {key}={value:.4f}")
+
+
+def _evaluate(args) -> None:
+    from spallsim.models import evaluation
+
+    if args.study is not None:
+        check_choice("study", args.study, ["timing"])
+        if args.data or args.real:
+            raise ValueError("evaluate timing takes no --data or --real (it simulates its own sweep)")
+        from spallsim.models import timing_study
+
+        models = [(str(d), evaluation.load_model(d)[0]) for d in args.model]
+        lines = timing_study.run_timing_study(args.out, models=models)
+    elif (args.data is None) == (args.real is None):
+        raise ValueError("give --data DIR or --real cwru [DIR] (one of them)")
+    elif not args.model:
+        raise ValueError("give --model MODEL_DIR")
+    elif args.data is not None:
+        if len(args.model) > 1:
+            raise ValueError("--data scores one --model at a time")
+        lines = evaluation.evaluate_corpus(args.model[0], args.data, args.out, args.split)
+    else:
+        lines = evaluation.evaluate_real(args.model, _real_dir(args.real), args.out)
+    for line in lines:
+        print(line)
+
+
+def _real_dir(real: list[str]) -> Path:
+    from spallsim.datasets.cwru import DEFAULT_DIR
+
+    check_choice("real", real[0], ["cwru"])
+    if len(real) > 2:
+        raise ValueError(f"--real takes cwru [DIR]; got {' '.join(real)!r}")
+    folder = Path(real[1]) if len(real) == 2 else DEFAULT_DIR
+    if not folder.is_dir():
+        raise ValueError(f"real={str(folder)!r} is not a folder")
+    return folder
+
+
 def _reproduce(args) -> None:
     for line in reproduce.summary(reproduce.reproduce_paper(args.out)):
         print(line)
@@ -202,7 +268,7 @@ def main(argv=None) -> int:
     """
     try:
         args = _build_parser().parse_args(argv)
-        {"simulate": _simulate, "generate": _generate, "inspect": _inspect,
+        {"simulate": _simulate, "generate": _generate, "inspect": _inspect, "train": _train, "evaluate": _evaluate,
          "reproduce": _reproduce}[args.command](args)
     except (ValueError, FloatingPointError, reproduce.PlotExtraMissing) as exc:
         for line in str(exc).splitlines() or [""]:  # a spec reports each bad field on its own line

@@ -24,3 +24,13 @@ def case1():
 @pytest.fixture(scope="session")
 def case2():
     return paper_case(6.93)
+
+
+@pytest.fixture(scope="session")
+def quick_corpus(tmp_path_factory):
+    """The ``quick`` preset's corpus (48 windows of 0.25 s, half healthy), generated once per session."""
+    from spallsim.gen import generate, load_preset
+
+    out = tmp_path_factory.mktemp("quick") / "corpus"
+    generate(load_preset("quick"), out, workers=1, progress=False)
+    return out

@@ -2,10 +2,10 @@
 
 from spallsim.datasets.cwru import read_cwru, read_cwru_recording
 from spallsim.datasets.readers import load, load_arrays, open_dataset, shard_files, signal_matrix
-from spallsim.datasets.writer import atomic_output, write_table_atomic, write_text_atomic
+from spallsim.datasets.writer import atomic_output, markdown_table, write_table_atomic, write_text_atomic
 
-__all__ = ["TorchWindows", "atomic_output", "load", "load_arrays", "open_dataset", "read_cwru", "read_cwru_recording",
-           "shard_files", "signal_matrix", "write_table_atomic", "write_text_atomic"]
+__all__ = ["TorchWindows", "atomic_output", "load", "load_arrays", "markdown_table", "open_dataset", "read_cwru",
+           "read_cwru_recording", "shard_files", "signal_matrix", "write_table_atomic", "write_text_atomic"]
 
 
 def __getattr__(name):

@@ -89,3 +89,12 @@ def write_table_atomic(table: pa.Table, path, *, filesystem=None, compression: s
         if filesystem.get_file_info(tmp).type != pa.fs.FileType.NotFound:
             filesystem.delete_file(tmp)
     return path
+
+
+def markdown_table(df, digits: int = 4) -> str:
+    """A DataFrame as a GitHub-flavoured Markdown table, floats to ``digits`` significant digits."""
+    cell = lambda v: f"{v:.{digits}g}" if isinstance(v, float) else str(v)
+    head = "| " + " | ".join(map(str, df.columns)) + " |"
+    rule = "|---" * len(df.columns) + "|"
+    return "\n".join([head, rule] + ["| " + " | ".join(cell(v) for v in r) + " |"
+                                      for r in df.itertuples(index=False)])

@@ -17,9 +17,11 @@ from sklearn.linear_model import LogisticRegression
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
+from tqdm.auto import tqdm
 
 from spallsim._validate import check_positive
 from spallsim.gen import Bearing
+from spallsim.models.domain import check_domain, training_domain
 from spallsim.models.spectra import _as_signal, line_to_background_db, squared_envelope_spectrum
 
 #: Columns :class:`EnvelopeFeatures` reads from a corpus row.
@@ -104,6 +106,8 @@ class EnvelopeFeatures(TransformerMixin, BaseEstimator):
         A line is the SES maximum within +-tolerance of its order (slip) [-].
     background : float
         The background is the SES median within +-background of the order [-].
+    progress : bool
+        Show a progress bar over the rows.
 
     Notes
     -----
@@ -119,12 +123,13 @@ class EnvelopeFeatures(TransformerMixin, BaseEstimator):
     few bins against a median); a fault line tens of dB.
     """
 
-    def __init__(self, band_hz=None, n_levels=6, n_harmonics=3, tolerance=0.02, background=0.10):
+    def __init__(self, band_hz=None, n_levels=6, n_harmonics=3, tolerance=0.02, background=0.10, progress=False):
         self.band_hz = band_hz
         self.n_levels = n_levels
         self.n_harmonics = n_harmonics
         self.tolerance = tolerance
         self.background = background
+        self.progress = progress
 
     def fit(self, X, y=None):
         """Check the columns and record the feature names; the features need no training. Returns self."""
@@ -139,7 +144,8 @@ class EnvelopeFeatures(TransformerMixin, BaseEstimator):
         _check_frame(X)
         rows = [envelope_row_features(r.signal, r.fs_hz, r.rpm, _row_orders(r), self.band_hz, self.n_levels,
                                       self.n_harmonics, self.tolerance, self.background)
-                for r in X.itertuples(index=False)]
+                for r in tqdm(X.itertuples(index=False), total=len(X), desc="envelope features", unit="window",
+                              disable=not self.progress)]
         return np.vstack(rows) if rows else np.empty((0, len(self.feature_names_out_)))
 
     def get_feature_names_out(self, input_features=None) -> np.ndarray:
@@ -179,7 +185,8 @@ def bpfo_score(X, band_hz=None, n_levels: int = 6, tolerance: float = 0.02, back
 # --------------------------------------------------------------------------------------------------------------
 
 def _features(est) -> EnvelopeFeatures:
-    return EnvelopeFeatures(band_hz=est.band_hz, n_levels=est.n_levels, n_harmonics=est.n_harmonics)
+    return EnvelopeFeatures(band_hz=est.band_hz, n_levels=est.n_levels, n_harmonics=est.n_harmonics,
+                            progress=est.progress)
 
 
 class EnvelopeClassifier(ClassifierMixin, BaseEstimator):
@@ -187,36 +194,44 @@ class EnvelopeClassifier(ClassifierMixin, BaseEstimator):
 
     Parameters
     ----------
-    band_hz, n_levels, n_harmonics
+    band_hz, n_levels, n_harmonics, progress
         As in :class:`EnvelopeFeatures`.
     classifier : sklearn classifier, optional
         Final estimator (cloned); None: multinomial logistic regression (C = 1), which suits line ratios in dB
         (a line is present or not, roughly linearly in dB) and the small corpora of a baseline.
     """
 
-    def __init__(self, band_hz=None, n_levels=6, n_harmonics=3, classifier=None):
+    def __init__(self, band_hz=None, n_levels=6, n_harmonics=3, classifier=None, progress=False):
         self.band_hz = band_hz
         self.n_levels = n_levels
         self.n_harmonics = n_harmonics
         self.classifier = classifier
+        self.progress = progress
 
     def fit(self, X, y):
         """Fit on rows ``X`` (shard schema) and labels ``y``. Returns self."""
         clf = LogisticRegression(C=1.0, max_iter=2000) if self.classifier is None else clone(self.classifier)
         self.pipeline_ = Pipeline([("features", _features(self)), ("scale", StandardScaler()), ("model", clf)])
         self.pipeline_.fit(X, np.asarray(y))
+        self.pipeline_.set_params(features__progress=False)  # the bar is for fitting; predictions stay quiet
         self.classes_ = self.pipeline_.classes_
+        self.domain_ = training_domain(X)
         return self
 
     def predict(self, X) -> np.ndarray:
         """Predicted label of each row."""
-        check_is_fitted(self, "pipeline_")
-        return self.pipeline_.predict(X)
+        return self._checked(X).predict(X)
 
     def predict_proba(self, X) -> np.ndarray:
         """Class probabilities [rows, classes], columns in ``classes_`` order."""
+        return self._checked(X).predict_proba(X)
+
+    def _checked(self, X) -> Pipeline:
+        # the line ratios are normalised by each row's own geometry, so any bearing is fair game
         check_is_fitted(self, "pipeline_")
-        return self.pipeline_.predict_proba(X)
+        _check_frame(X)
+        check_domain(self.domain_, X, type(self).__name__, bearings=False)
+        return self.pipeline_
 
 
 class EnvelopeRegressor(RegressorMixin, BaseEstimator):
@@ -224,7 +239,7 @@ class EnvelopeRegressor(RegressorMixin, BaseEstimator):
 
     Parameters
     ----------
-    band_hz, n_levels, n_harmonics
+    band_hz, n_levels, n_harmonics, progress
         As in :class:`EnvelopeFeatures`.
     regressor : sklearn regressor, optional
         Final estimator (cloned); None: a random forest (300 trees, leaves of >= 2 rows, seed 0).
@@ -239,7 +254,7 @@ class EnvelopeRegressor(RegressorMixin, BaseEstimator):
     """
 
     def __init__(self, band_hz=None, n_levels=6, n_harmonics=3, regressor=None, log_target=True,
-                 interval_alpha=0.1, random_state=0):
+                 interval_alpha=0.1, random_state=0, progress=False):
         self.band_hz = band_hz
         self.n_levels = n_levels
         self.n_harmonics = n_harmonics
@@ -247,6 +262,7 @@ class EnvelopeRegressor(RegressorMixin, BaseEstimator):
         self.log_target = log_target
         self.interval_alpha = interval_alpha
         self.random_state = random_state
+        self.progress = progress
 
     def _to_target(self, y):
         y = np.asarray(y, dtype=float)
@@ -260,12 +276,14 @@ class EnvelopeRegressor(RegressorMixin, BaseEstimator):
     def fit(self, X, y):
         """Fit on rows ``X`` (shard schema) and defect lengths ``y`` [mm]. Returns self."""
         t = self._to_target(y)
+        self.domain_ = training_domain(X)
         reg = (RandomForestRegressor(n_estimators=300, min_samples_leaf=2, random_state=self.random_state)
                if self.regressor is None else clone(self.regressor))
         self.pipeline_ = Pipeline([("features", _features(self)), ("scale", StandardScaler()), ("model", reg)])
         # the features are computed once and shared by the point and the quantile models
         pre = Pipeline(self.pipeline_.steps[:2])
         Z = pre.fit_transform(X)
+        self.pipeline_.set_params(features__progress=False)  # the bar is for fitting; predictions stay quiet
         reg.fit(Z, t)
         self.quantile_models_ = {}
         if self.interval_alpha is not None:
@@ -278,15 +296,21 @@ class EnvelopeRegressor(RegressorMixin, BaseEstimator):
 
     def predict(self, X) -> np.ndarray:
         """Predicted defect length [mm] of each row."""
+        return self._from_target(self._checked(X).predict(X))
+
+    def _checked(self, X) -> Pipeline:
+        # lengths are learnt relative to the training bearings' balls: another geometry would be extrapolation
         check_is_fitted(self, "pipeline_")
-        return self._from_target(self.pipeline_.predict(X))
+        _check_frame(X)
+        check_domain(self.domain_, X, type(self).__name__, bearings=True)
+        return self.pipeline_
 
     def predict_interval(self, X, alpha=None) -> np.ndarray:
         """Prediction interval [mm], shape [rows, 2]: the quantiles alpha / 2 and 1 - alpha / 2.
 
         ``alpha`` (None: ``interval_alpha``) must be the one the quantile models were fitted with.
         """
-        check_is_fitted(self, "pipeline_")
+        self._checked(X)
         if not self.quantile_models_:
             raise ValueError("interval_alpha=None: refit with interval_alpha in (0, 1) for prediction intervals")
         if alpha is not None and not np.isclose(alpha, self.interval_alpha):

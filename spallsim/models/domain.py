@@ -1,0 +1,72 @@
+"""What rows a fitted model can be applied to: its training domain of rates, window lengths and bearings.
+
+A model learns from windows of given sampling rates, lengths and bearing geometries. Envelope line ratios and
+CNN inputs change with the rate (the demodulation band, the resonances below Nyquist) and with the window
+length (the spectral resolution), and a size model learns lengths relative to one bearing's balls. Rather than
+return silently wrong numbers, a model refuses rows outside its domain with a one-line error.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Geometry columns that identify a bearing to a model.
+GEOMETRY = ("n_balls", "ball_diameter_mm", "pitch_diameter_mm", "contact_angle_deg")
+#: Window lengths within this fraction of a training length are accepted.
+LENGTH_TOLERANCE = 0.05
+
+
+def training_domain(X) -> dict:
+    """The domain of the rows a model is fitted on.
+
+    Parameters
+    ----------
+    X : pandas.DataFrame
+        Rows in the shard schema (``signal``, ``fs_hz`` and the geometry columns).
+
+    Returns
+    -------
+    dict
+        ``fs_hz`` (sorted distinct rates [Hz]), ``window_s`` ([shortest, longest] window [s]) and
+        ``bearings`` (distinct geometries as lists in :data:`GEOMETRY` order); JSON-serialisable.
+    """
+    fs = X["fs_hz"].to_numpy(float)
+    seconds = np.array([len(s) for s in X["signal"]]) / fs
+    geometry = sorted({tuple(_geometry(r)) for r in X[list(GEOMETRY)].itertuples(index=False)})
+    return {"fs_hz": sorted({float(f) for f in fs}), "window_s": [float(seconds.min()), float(seconds.max())],
+            "bearings": [list(g) for g in geometry]}
+
+
+def check_domain(domain: dict, X, model: str, *, bearings: bool) -> None:
+    """Refuse rows outside ``domain`` (from :func:`training_domain`) with a one-line ``ValueError``.
+
+    Parameters
+    ----------
+    domain : dict
+    X : pandas.DataFrame
+        Rows to predict.
+    model : str
+        The model's name, for the message.
+    bearings : bool
+        Also require each row's geometry to be one the model was trained on (size models).
+    """
+    rates = np.asarray(domain["fs_hz"])
+    lo, hi = domain["window_s"]
+    known = {tuple(g) for g in domain["bearings"]}
+    for i, r in enumerate(X[["signal", "fs_hz", *GEOMETRY]].itertuples(index=False)):
+        if not np.any(np.isclose(r.fs_hz, rates, rtol=1e-6)):
+            raise ValueError(f"row {i}: fs_hz={r.fs_hz:g} is not a rate {model} was trained on; valid values are "
+                             f"{', '.join(f'{f:g}' for f in rates)} (resample the window first)")
+        seconds = len(r.signal) / r.fs_hz
+        if not lo * (1 - LENGTH_TOLERANCE) <= seconds <= hi * (1 + LENGTH_TOLERANCE):
+            raise ValueError(f"row {i}: window_s={seconds:g} is outside the window lengths {model} was trained on; "
+                             f"valid range is [{lo:g}, {hi:g}] s (cut the recording into such windows)")
+        g = tuple(_geometry(r))
+        if bearings and g not in known:
+            names = dict(zip(GEOMETRY, g, strict=True))
+            raise ValueError(f"row {i}: bearing geometry {names} is not one {model} was trained on; valid values "
+                             f"are {[dict(zip(GEOMETRY, k, strict=True)) for k in sorted(known)]}")
+
+
+def _geometry(r) -> list:
+    return [int(r.n_balls), float(r.ball_diameter_mm), float(r.pitch_diameter_mm), float(r.contact_angle_deg)]
