@@ -26,7 +26,7 @@ TRUSTED_TYPES = (
     "spallsim.models.envelope.EnvelopeClassifier",
     "spallsim.models.envelope.EnvelopeFeatures",
     "spallsim.models.envelope.EnvelopeRegressor",
-    "spallsim.models.timing.TimingRuleEstimator",
+    "spallsim.models.timing_rule.TimingRuleEstimator",
 )
 #: Estimators stored as JSON configuration plus safetensors weights: class name -> module.
 TENSOR_MODELS = {"CNNClassifier": "spallsim.models.cnn", "CNNRegressor": "spallsim.models.cnn"}

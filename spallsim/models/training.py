@@ -104,7 +104,8 @@ def train(data_dir, model: str, task: str, out_dir, *, progress: bool = True, ov
     if has_validation:
         Xv, yv = task_rows(load(data_dir, "validation"), task)
         validation = metrics.score(est, Xv, yv, task) if len(Xv) else {}
-    meta = {"class": type(est).__name__, "model": model, "task": task, "label": TASKS[task], "training": {**provenance, "rows": len(X)},
+    meta = {"class": type(est).__name__, "model": model, "task": task, "label": TASKS[task],
+            "training": {**provenance, "rows": len(X)},
             "domain": est.domain_ if hasattr(est, "domain_") else None, "validation": validation}
     persist.save(est, out_dir, metadata=meta, overwrite=overwrite)
     return meta

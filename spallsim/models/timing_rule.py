@@ -1,0 +1,150 @@
+"""The timing rule as a scikit-learn estimator on corpus rows: eq. 17 or its engine correction, on the signal."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+from sklearn.base import BaseEstimator, RegressorMixin
+
+from spallsim._validate import check_choice, check_positive, check_range
+from spallsim.gen import Bearing
+from spallsim.models.timing import PassTiming, corrected_length_mm, detect_pass_timing, eq17_length_mm
+
+# --------------------------------------------------------------------------------------------------------------
+# The estimator on corpus rows
+# --------------------------------------------------------------------------------------------------------------
+
+#: Columns the estimator reads from a corpus row; ``load_n`` and ``defect_depth_mm`` are used where present.
+REQUIRED_COLUMNS = ("signal", "fs_hz", "rpm", "n_balls", "ball_diameter_mm", "pitch_diameter_mm", "contact_angle_deg")
+CORRECTIONS = ("none", "engine")
+
+
+class TimingRuleEstimator(RegressorMixin, BaseEstimator):
+    """Defect length from the signal by the timing rule: eq. 17 (``correction="none"``) or its engine correction.
+
+    A scikit-learn regressor on corpus rows (a DataFrame in the shard schema, :data:`REQUIRED_COLUMNS`): it
+    learns nothing, ``fit`` only checks its parameters. Per row, :func:`detect_pass_timing` finds the passes
+    (the row's kinematic BPFO is only the prior: the pass rate is measured, slip included), averages them and
+    times the entry and the exit impact; the length is eq. 17 on that T_i at the measured speed, or
+    :func:`corrected_length_mm` on the signal basis. NaN where no impact stands out of the noise (healthy
+    rows, and defects whose impact the sensor chain buries).
+
+    Parameters
+    ----------
+    correction : {"none", "engine"}
+        ``"none"``: paper eq. 17 (the impact half-way). ``"engine"``: the engine's impact position for the
+        row's speed, load and depth (:func:`corrected_length_mm`, ``basis="signal"``).
+    lf_band_hz, hf_band_hz : (float, float), optional
+        Bands of the entry response and the impact burst [Hz] (:func:`detect_pass_timing`); the engine
+        correction is calibrated with the defaults.
+    max_slip : float
+        Largest cage slip searched [-].
+    min_passes : int
+        Fewest complete passes a window must hold.
+    impact_snr : float
+        Smallest averaged burst amplitude over its noise for a detection [-].
+    min_coherence : float
+        Smallest :attr:`PassTiming.coherence` of a defect's passes [-].
+    upsample : int
+        Timing resolution factor.
+    default_load_n, default_depth_mm : float
+        Load [N] and depth [mm] for rows that lack them or hold NaN (real recordings): the engine correction
+        needs them (the load sets the floor and the rolling-over regime; the depth matters beyond the break).
+    """
+
+    def __init__(self, correction="none", lf_band_hz=None, hf_band_hz=None, max_slip=0.05, min_passes=3,
+                 impact_snr=5.0, min_coherence=0.2, upsample=4, default_load_n=1000.0, default_depth_mm=0.25):
+        self.correction = correction
+        self.lf_band_hz = lf_band_hz
+        self.hf_band_hz = hf_band_hz
+        self.max_slip = max_slip
+        self.min_passes = min_passes
+        self.impact_snr = impact_snr
+        self.min_coherence = min_coherence
+        self.upsample = upsample
+        self.default_load_n = default_load_n
+        self.default_depth_mm = default_depth_mm
+
+    def fit(self, X=None, y=None):
+        """Check the parameters (and X's columns if given); nothing is learnt. Returns self."""
+        check_choice("correction", self.correction, CORRECTIONS)
+        check_range("max_slip", self.max_slip, 0.0, 0.5)
+        check_range("min_passes", self.min_passes, 1, 10000, low_open=False)
+        check_positive("impact_snr", self.impact_snr)
+        check_range("min_coherence", self.min_coherence, 0.0, 1.0, low_open=False)
+        check_range("upsample", self.upsample, 1, 64, low_open=False)
+        check_positive("default_load_n", self.default_load_n)
+        check_positive("default_depth_mm", self.default_depth_mm)
+        if X is not None:
+            _check_rows(X)
+        self.is_fitted_ = True
+        return self
+
+    def detect(self, X) -> list[PassTiming]:
+        """:func:`detect_pass_timing` of every row (times [s] from the window's start)."""
+        _check_rows(X)
+        return [self._detect(r) for r in X.itertuples(index=False)]
+
+    def transform(self, X):
+        """Per row: ``pass_rate_hz``, ``n_passes``, ``t_i_s``, ``impact_snr``, ``rpm_effective`` (DataFrame)."""
+
+        _check_rows(X)
+        rows = []
+        for r in X.itertuples(index=False):
+            p = self._detect(r)
+            rows.append({"pass_rate_hz": p.pass_rate_hz, "n_passes": p.n_passes, "t_i_s": p.t_i_s,
+                         "impact_snr": p.impact_snr, "rpm_effective": _effective_rpm(r, p.pass_rate_hz)})
+        return pd.DataFrame(rows, index=X.index)
+
+    def predict(self, X) -> np.ndarray:
+        """Defect length per row [mm]; NaN where no impact was detected."""
+        return self.lengths(X, self.transform(X))
+
+    def lengths(self, X, timing) -> np.ndarray:
+        """Defect length per row [mm] from its :meth:`transform` output (the detection is the costly part)."""
+        self.fit()
+        out = np.full(len(X), np.nan)
+        for i, (r, t) in enumerate(zip(X.itertuples(index=False), timing.itertuples(index=False), strict=True)):
+            if np.isfinite(t.t_i_s):
+                out[i] = self._length(r, t.t_i_s, t.rpm_effective)
+        return out
+
+    def _detect(self, r) -> PassTiming:
+        bpfo = _row_bearing(r).fault_frequencies(float(r.rpm)).bpfo_hz
+        return detect_pass_timing(r.signal, float(r.fs_hz), bpfo, self.lf_band_hz, self.hf_band_hz, self.max_slip,
+                                  int(self.min_passes), self.impact_snr, self.min_coherence, int(self.upsample))
+
+    def _length(self, r, t_i_s: float, rpm: float) -> float:
+        b = _row_bearing(r)
+        if self.correction == "none":
+            return float(eq17_length_mm(t_i_s, rpm, b.pitch_diameter_mm, b.ball_diameter_mm, 1.0))
+        load = _finite_or(getattr(r, "load_n", math.nan), self.default_load_n)
+        depth = _finite_or(getattr(r, "defect_depth_mm", math.nan), self.default_depth_mm)
+        return corrected_length_mm(t_i_s, rpm, load, depth, b, basis="signal")
+
+
+def _check_rows(X) -> None:
+
+    if not isinstance(X, pd.DataFrame):
+        raise TypeError(f"X must be a pandas DataFrame of corpus rows; got {type(X).__name__}")
+    missing = [c for c in REQUIRED_COLUMNS if c not in X.columns]
+    if missing:
+        raise ValueError(f"X lacks the column{'s' * (len(missing) > 1)} {', '.join(missing)}; "
+                         f"TimingRuleEstimator needs {', '.join(REQUIRED_COLUMNS)}")
+
+
+def _row_bearing(r) -> Bearing:
+    return Bearing(n_balls=int(r.n_balls), ball_diameter_mm=float(r.ball_diameter_mm),
+                   pitch_diameter_mm=float(r.pitch_diameter_mm), contact_angle_deg=float(r.contact_angle_deg))
+
+
+def _effective_rpm(r, pass_rate_hz: float) -> float:
+    """The shaft speed the measured pass rate implies: rpm x measured / kinematic BPFO [rev/min]."""
+    return float(r.rpm) * pass_rate_hz / _row_bearing(r).fault_frequencies(float(r.rpm)).bpfo_hz
+
+
+def _finite_or(value, default: float) -> float:
+    v = float(value) if value is not None else math.nan
+    return v if math.isfinite(v) else float(default)
