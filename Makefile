@@ -18,6 +18,14 @@ demo: $(STAMP)
 	$(VENV)/bin/spallsim reproduce paper --out $(OUT)/paper
 	$(VENV)/bin/spallsim generate --preset quick --out $(OUT)/quick --overwrite
 	$(VENV)/bin/spallsim inspect $(OUT)/quick
+	for m in envelope cnn; do \
+	  $(VENV)/bin/spallsim train --data $(OUT)/quick --model $$m --task detect --out $(OUT)/models/$$m-detect \
+	    --overwrite --no-progress && \
+	  $(VENV)/bin/spallsim evaluate --model $(OUT)/models/$$m-detect --data $(OUT)/quick \
+	    --out $(OUT)/reports/$$m-test && \
+	  $(VENV)/bin/spallsim evaluate --model $(OUT)/models/$$m-detect --real cwru --out $(OUT)/reports/$$m-cwru \
+	  || exit 1; \
+	done
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check spallsim tests bench scripts

@@ -141,18 +141,32 @@ def test_regressor_contract_and_interval():
     bpfo = B6205.fault_frequencies(1800.0).bpfo_hz
     xs = [bursts(bpfo, 0.25, carrier_hz=4000.0, snr_amp=L, seed=s) for s, L in enumerate(lengths)]
     X = rows(xs, 1800.0)
-    reg = EnvelopeRegressor(n_levels=5, regressor=None, interval_alpha=0.2)
+    reg = EnvelopeRegressor(n_levels=5, regressor=None, interval_alpha=0.2, timing=False)  # bursts have no entry
     assert clone(reg).get_params() == reg.get_params()
     assert reg.fit(X, lengths) is reg
     p = reg.predict(X)
     np.testing.assert_array_equal(p, reg.predict(X))
     assert np.all(p > 0) and np.corrcoef(np.log(p), np.log(lengths))[0, 1] > 0.8
     iv = reg.predict_interval(X, alpha=0.2)
-    assert iv.shape == (len(X), 2) and np.all(iv[:, 0] <= iv[:, 1])
+    assert iv.shape == (len(X), 2) and np.all((iv[:, 0] <= p) & (p <= iv[:, 1]))
     with pytest.raises(ValueError, match="alpha"):
         reg.predict_interval(X, alpha=0.05)
     with pytest.raises(ValueError, match="> 0"):
         EnvelopeRegressor().fit(X, np.zeros(len(X)))
+
+
+def test_mondrian_conformal_widths_cover_each_group():
+    from spallsim.models.envelope import _mondrian_halfwidths
+
+    rng = np.random.default_rng(0)
+    groups = np.r_[np.zeros(400, int), np.ones(100, int)]
+    r = np.abs(rng.normal(0.0, np.where(groups == 1, 0.02, 0.3)))  # the clear-impact group errs 15x less
+    w = _mondrian_halfwidths(r, groups, alpha=0.1)
+    for g in (0, 1):
+        assert 0.9 <= np.mean(r[groups == g] <= w[g]) <= 0.92  # ceil((n + 1) 0.9) / n
+    assert w[0] / w[1] == pytest.approx(15, rel=0.3)
+    assert _mondrian_halfwidths(r[:410], groups[:410], 0.1)[1] == _mondrian_halfwidths(r[:410], groups[:410] * 0,
+                                                                                         0.1)[0]  # 10 rows: pooled
 
 
 @pytest.fixture(scope="module")
@@ -173,3 +187,18 @@ def test_bpfo_score_separates_cwru_outer_race_from_healthy(cwru, record, band_hz
     s = bpfo_score(pd.concat([healthy, faulty], ignore_index=True), band_hz=band_hz)
     y = np.r_[np.zeros(len(healthy)), np.ones(len(faulty))]
     assert roc_auc_score(y, s) >= 0.9
+
+
+def test_timing_features_measure_the_length_and_see_no_pass_in_noise():
+    from spallsim.models.envelope import TIMING_FEATURES
+    from spallsim.models.timing_study import sweep_rows
+
+    defect = sweep_rows(lengths_mm=(1.5,), rpms=(1200.0,), loads_n=(1000.0,), duration_s=0.25, snr_db=30.0)
+    fe = EnvelopeFeatures(timing=True).fit(defect)
+    names = list(fe.get_feature_names_out())
+    assert names[-len(TIMING_FEATURES):] == list(TIMING_FEATURES)
+    f = dict(zip(names, fe.transform(defect)[0], strict=True))
+    assert np.exp(f["timing_log_length_mm"]) == pytest.approx(1.5, rel=0.05)  # the engine-corrected rule
+    assert f["timing_impact_snr"] > 5 and 0.0 < f["timing_slip"] < 0.03  # the sweep's cage slips 1 %
+    g = dict(zip(names, fe.transform(rows([noise(3)], 1200.0))[0], strict=True))
+    assert g["timing_impact_snr"] == 0.0 and g["timing_log_length_mm"] == 0.0

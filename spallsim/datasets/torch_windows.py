@@ -34,18 +34,23 @@ class TorchWindows(IterableDataset):
         Class names for a string label; default the sorted values found in the split.
     signal : str
         ``signal`` (measured) or ``clean``.
+    columns : sequence of str
+        Further per-row columns (e.g. ``fs_hz``, ``rpm``, geometry) to yield with each batch; empty (default):
+        batches are ``(X, y)``, otherwise ``(X, y, {column: numpy array})``, the arrays row-aligned with X.
     """
 
     def __init__(self, corpus_dir, split: str, label: str = "fault", batch_size: int = 64, shuffle: bool = False,
-                 seed: int = 0, classes=None, signal: str = "signal"):
+                 seed: int = 0, classes=None, signal: str = "signal", columns=()):
         super().__init__()
         self.files = shard_files(corpus_dir, split)
         self.label, self.batch_size, self.shuffle, self.seed, self.signal = label, batch_size, shuffle, seed, signal
+        self.columns = list(columns)
         self.epoch = 0
         schema = pq.read_schema(self.files[0])
-        if label not in schema.names:
-            from spallsim._validate import check_choice
-            check_choice("label", label, schema.names)
+        for name, value in [("label", label)] + [("columns", c) for c in self.columns]:
+            if value not in schema.names:
+                from spallsim._validate import check_choice
+                check_choice(name, value, schema.names)
         self.categorical = str(schema.field(label).type) in ("string", "large_string")
         if self.categorical and classes is None:
             values = set()
@@ -68,9 +73,11 @@ class TorchWindows(IterableDataset):
             pf = pq.ParquetFile(files[i])
             groups = rng.permutation(pf.num_row_groups) if self.shuffle else range(pf.num_row_groups)
             for g in groups:
-                table = pf.read_row_group(int(g), columns=[self.signal, self.label])
+                names = list(dict.fromkeys([self.signal, self.label, *self.columns]))
+                table = pf.read_row_group(int(g), columns=names)
                 idx = rng.permutation(table.num_rows) if self.shuffle else np.arange(table.num_rows)
-                yield signal_matrix(table.column(self.signal))[idx], self._targets(table)[idx]
+                extra = {c: table.column(c).to_numpy(zero_copy_only=False)[idx] for c in self.columns}
+                yield signal_matrix(table.column(self.signal))[idx], self._targets(table)[idx], extra
 
     def _targets(self, table) -> np.ndarray:
         values = table.column(self.label).to_numpy(zero_copy_only=False)
@@ -80,15 +87,28 @@ class TorchWindows(IterableDataset):
         return values.astype(np.float32)
 
     def __iter__(self):
-        X_parts, y_parts, held = [], [], 0
-        for X, y in self._row_groups():
-            X_parts.append(X)
-            y_parts.append(y)
-            held += len(y)
+        parts, held = [], 0
+        for group in self._row_groups():
+            parts.append(group)
+            held += len(group[1])
             while held >= self.batch_size:
-                X_all, y_all = np.concatenate(X_parts), np.concatenate(y_parts)
-                yield torch.from_numpy(X_all[:self.batch_size].copy()), torch.from_numpy(y_all[:self.batch_size])
-                X_parts, y_parts = [X_all[self.batch_size:]], [y_all[self.batch_size:]]
+                whole = _concatenate(parts)
+                yield self._batch(*_rows(whole, slice(None, self.batch_size)))
+                parts = [_rows(whole, slice(self.batch_size, None))]
                 held -= self.batch_size
         if held:
-            yield torch.from_numpy(np.concatenate(X_parts).copy()), torch.from_numpy(np.concatenate(y_parts))
+            yield self._batch(*_concatenate(parts))
+
+    def _batch(self, X, y, extra):
+        batch = (torch.from_numpy(X.copy()), torch.from_numpy(y))
+        return (*batch, extra) if self.columns else batch
+
+
+def _rows(part, rows: slice):
+    X, y, extra = part
+    return X[rows], y[rows], {c: v[rows] for c, v in extra.items()}
+
+
+def _concatenate(parts):
+    X, y, extras = zip(*parts, strict=True)
+    return np.concatenate(X), np.concatenate(y), {c: np.concatenate([e[c] for e in extras]) for c in extras[0]}

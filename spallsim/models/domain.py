@@ -22,7 +22,8 @@ def training_domain(X) -> dict:
     Parameters
     ----------
     X : pandas.DataFrame
-        Rows in the shard schema (``signal``, ``fs_hz`` and the geometry columns).
+        Rows in the shard schema: ``fs_hz``, the geometry columns and ``signal`` (or, without it,
+        ``duration_s``).
 
     Returns
     -------
@@ -31,7 +32,7 @@ def training_domain(X) -> dict:
         ``bearings`` (distinct geometries as lists in :data:`GEOMETRY` order); JSON-serialisable.
     """
     fs = X["fs_hz"].to_numpy(float)
-    seconds = np.array([len(s) for s in X["signal"]]) / fs
+    seconds = np.array([len(s) for s in X["signal"]]) / fs if "signal" in X else X["duration_s"].to_numpy(float)
     geometry = sorted({tuple(_geometry(r)) for r in X[list(GEOMETRY)].itertuples(index=False)})
     return {"fs_hz": sorted({float(f) for f in fs}), "window_s": [float(seconds.min()), float(seconds.max())],
             "bearings": [list(g) for g in geometry]}

@@ -12,8 +12,9 @@ import functools
 import numpy as np
 import pandas as pd
 from sklearn.base import BaseEstimator, ClassifierMixin, RegressorMixin, TransformerMixin, clone
-from sklearn.ensemble import GradientBoostingRegressor, RandomForestRegressor
+from sklearn.ensemble import RandomForestRegressor
 from sklearn.linear_model import LogisticRegression
+from sklearn.model_selection import KFold, cross_val_predict
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
@@ -66,6 +67,30 @@ def _feature_names(n_harmonics: int) -> list[str]:
     return [*names, "rms", "kurtosis", "crest_factor"]
 
 
+#: Features :class:`EnvelopeFeatures` adds with ``timing=True``: the timing rule's measurements of the window.
+TIMING_FEATURES = ("timing_log_length_mm", "timing_impact_snr", "timing_coherence", "timing_slip")
+
+
+def timing_features(X, impact_snr: float = 2.0) -> np.ndarray:
+    """The timing rule's measurements per row [rows, len(TIMING_FEATURES)] (see :class:`EnvelopeFeatures`).
+
+    The detection threshold is low on purpose: a learner that also sees the burst's ``impact_snr`` can weigh a
+    doubtful timing itself, where the rule alone must refuse it.
+    """
+    from spallsim.models.timing_rule import TimingRuleEstimator
+
+    rule = TimingRuleEstimator(correction="engine", impact_snr=impact_snr, min_coherence=0.0)
+    timing = rule.transform(X)
+    length = rule.lengths(X, timing)
+    kinematic = np.array([_row_orders(r)["bpfo"] * r.rpm / 60.0 for r in X.itertuples(index=False)])
+    return np.column_stack([
+        np.nan_to_num(np.log(length), nan=0.0),  # 0 = log(1 mm) marks "no timing", with impact_snr 0 beside it
+        np.nan_to_num(np.where(np.isfinite(length), timing["impact_snr"], 0.0)),
+        np.nan_to_num(timing["coherence"].to_numpy(float)),
+        np.nan_to_num(1.0 - timing["pass_rate_hz"].to_numpy(float) / kinematic),
+    ])
+
+
 def _time_features(x: np.ndarray) -> list[float]:
     """RMS [u], kurtosis <(x - m)^4> / <(x - m)^2>^2 [-] (3 for Gaussian), crest factor max|x| / RMS [-]."""
     xc = x - x.mean()
@@ -108,6 +133,11 @@ class EnvelopeFeatures(TransformerMixin, BaseEstimator):
         The background is the SES median within +-background of the order [-].
     progress : bool
         Show a progress bar over the rows.
+    timing : bool
+        Add the timing rule's measurements (:data:`TIMING_FEATURES`): the engine-corrected entry-to-impact
+        length on the signal (log mm), the averaged burst's SNR, the passes' coherence and the measured cage
+        slip. The envelope spectrum says a defect is there; the time between entry and impact says how long it
+        is (paper eq. 17), so size models want both.
 
     Notes
     -----
@@ -123,18 +153,20 @@ class EnvelopeFeatures(TransformerMixin, BaseEstimator):
     few bins against a median); a fault line tens of dB.
     """
 
-    def __init__(self, band_hz=None, n_levels=6, n_harmonics=3, tolerance=0.02, background=0.10, progress=False):
+    def __init__(self, band_hz=None, n_levels=6, n_harmonics=3, tolerance=0.02, background=0.10, progress=False,
+                 timing=False):
         self.band_hz = band_hz
         self.n_levels = n_levels
         self.n_harmonics = n_harmonics
         self.tolerance = tolerance
         self.background = background
         self.progress = progress
+        self.timing = timing
 
     def fit(self, X, y=None):
         """Check the columns and record the feature names; the features need no training. Returns self."""
         _check_frame(X)
-        self.feature_names_out_ = np.array(_feature_names(self.n_harmonics), dtype=object)
+        self.feature_names_out_ = self.get_feature_names_out()
         self.n_features_out_ = self.feature_names_out_.size
         return self
 
@@ -146,11 +178,13 @@ class EnvelopeFeatures(TransformerMixin, BaseEstimator):
                                       self.n_harmonics, self.tolerance, self.background)
                 for r in tqdm(X.itertuples(index=False), total=len(X), desc="envelope features", unit="window",
                               disable=not self.progress)]
-        return np.vstack(rows) if rows else np.empty((0, len(self.feature_names_out_)))
+        if not rows:
+            return np.empty((0, len(self.feature_names_out_)))
+        return np.hstack([np.vstack(rows), timing_features(X)]) if self.timing else np.vstack(rows)
 
     def get_feature_names_out(self, input_features=None) -> np.ndarray:
         """Names of the output columns."""
-        return np.array(_feature_names(self.n_harmonics), dtype=object)
+        return np.array(_feature_names(self.n_harmonics) + list(TIMING_FEATURES if self.timing else ()), dtype=object)
 
 
 def bpfo_score(X, band_hz=None, n_levels: int = 6, tolerance: float = 0.02, background: float = 0.10) -> np.ndarray:
@@ -186,7 +220,7 @@ def bpfo_score(X, band_hz=None, n_levels: int = 6, tolerance: float = 0.02, back
 
 def _features(est) -> EnvelopeFeatures:
     return EnvelopeFeatures(band_hz=est.band_hz, n_levels=est.n_levels, n_harmonics=est.n_harmonics,
-                            progress=est.progress)
+                            progress=est.progress, timing=getattr(est, "timing", False))
 
 
 class EnvelopeClassifier(ClassifierMixin, BaseEstimator):
@@ -235,68 +269,82 @@ class EnvelopeClassifier(ClassifierMixin, BaseEstimator):
 
 
 class EnvelopeRegressor(RegressorMixin, BaseEstimator):
-    """Defect length [mm] from envelope features: features, scaler, random forest (on log length).
+    """Defect length [mm] from envelope and timing features: features, scaler, random forest on log length.
 
     Parameters
     ----------
-    band_hz, n_levels, n_harmonics, progress
-        As in :class:`EnvelopeFeatures`.
+    band_hz, n_levels, n_harmonics, progress, timing
+        As in :class:`EnvelopeFeatures`. ``timing`` is on by default: the envelope lines say a defect is there
+        but little about its length, the entry-to-impact time says it directly.
     regressor : sklearn regressor, optional
         Final estimator (cloned); None: a random forest (300 trees, leaves of >= 2 rows, seed 0).
-    log_target : bool
-        Fit log(length): lengths span decades (the ``size_regression`` corpus is log-uniform 0.2-7 mm) and
-        errors are relative.
     interval_alpha : float, optional
-        Miscoverage of :meth:`predict_interval`: quantile gradient boosting at alpha / 2 and 1 - alpha / 2 is
-        fitted with the model; None: no interval.
+        Miscoverage of :meth:`predict_interval` (0.1: 90 % intervals); None: no interval.
     random_state : int
-        Seed of the default models.
+        Seed of the default model and of the cross-validation folds.
+
+    Notes
+    -----
+    The target is log(length): lengths span decades and errors are relative. With ``timing`` the model learns the
+    residual log(length) - log(l_t) from the timing rule's engine-corrected length l_t (0 where the rule found no
+    impact, a case the forest tells apart by ``timing_impact_snr`` = 0). Trees cannot extrapolate, so a length
+    range held out of training would otherwise be predicted as its neighbours; the residual is small and nearly
+    constant across lengths, so it carries over.
+
+    The interval is split-conformal on 5-fold cross-validated residuals (Lei et al. 2018), Mondrian by whether
+    the timing rule detected a clear impact (``timing_impact_snr`` >= 5): the two groups' errors differ tenfold,
+    and one width for both would over-cover one and under-cover the other.
     """
 
-    def __init__(self, band_hz=None, n_levels=6, n_harmonics=3, regressor=None, log_target=True,
-                 interval_alpha=0.1, random_state=0, progress=False):
+    def __init__(self, band_hz=None, n_levels=6, n_harmonics=3, regressor=None, interval_alpha=0.1,
+                 random_state=0, progress=False, timing=True):
         self.band_hz = band_hz
         self.n_levels = n_levels
         self.n_harmonics = n_harmonics
         self.regressor = regressor
-        self.log_target = log_target
         self.interval_alpha = interval_alpha
         self.random_state = random_state
         self.progress = progress
-
-    def _to_target(self, y):
-        y = np.asarray(y, dtype=float)
-        if self.log_target and np.any(y <= 0):
-            raise ValueError("y must be > 0 [mm] with log_target=True (healthy rows have no length)")
-        return np.log(y) if self.log_target else y
-
-    def _from_target(self, t):
-        return np.exp(t) if self.log_target else t
+        self.timing = timing
 
     def fit(self, X, y):
         """Fit on rows ``X`` (shard schema) and defect lengths ``y`` [mm]. Returns self."""
-        t = self._to_target(y)
+        y = np.asarray(y, dtype=float)
+        if not np.all(y > 0):
+            raise ValueError("y must be > 0 [mm]: healthy rows have no defect length")
         self.domain_ = training_domain(X)
         reg = (RandomForestRegressor(n_estimators=300, min_samples_leaf=2, random_state=self.random_state)
                if self.regressor is None else clone(self.regressor))
-        self.pipeline_ = Pipeline([("features", _features(self)), ("scale", StandardScaler()), ("model", reg)])
-        # the features are computed once and shared by the point and the quantile models
-        pre = Pipeline(self.pipeline_.steps[:2])
-        Z = pre.fit_transform(X)
-        self.pipeline_.set_params(features__progress=False)  # the bar is for fitting; predictions stay quiet
-        reg.fit(Z, t)
-        self.quantile_models_ = {}
+        features = _features(self).fit(X)
+        F = features.transform(X)  # computed once, for the model and its cross-validation
+        features.set_params(progress=False)  # the bar is for fitting; predictions stay quiet
+        scale = StandardScaler().fit(F)
+        residual = np.log(y) - self._offset(F)
+        reg.fit(scale.transform(F), residual)
+        self.pipeline_ = Pipeline([("features", features), ("scale", scale), ("model", reg)])
+        self.interval_halfwidth_ = {}
         if self.interval_alpha is not None:
-            a = float(self.interval_alpha)
-            self.quantile_models_ = {q: GradientBoostingRegressor(loss="quantile", alpha=q, n_estimators=200,
-                                                                  max_depth=3, learning_rate=0.05,
-                                                                  random_state=self.random_state).fit(Z, t)
-                                     for q in (a / 2, 1 - a / 2)}
+            folds = KFold(5, shuffle=True, random_state=self.random_state)
+            cv = cross_val_predict(clone(reg), scale.transform(F), residual, cv=folds)
+            self.interval_halfwidth_ = _mondrian_halfwidths(np.abs(residual - cv), self._groups(F),
+                                                            float(self.interval_alpha))
         return self
+
+    def _offset(self, F) -> np.ndarray:
+        return F[:, -len(TIMING_FEATURES)] if self.timing else np.zeros(len(F))
+
+    def _groups(self, F) -> np.ndarray:
+        clear = F[:, -len(TIMING_FEATURES) + 1] >= 5.0 if self.timing else np.zeros(len(F), bool)
+        return clear.astype(int)
+
+    def _log_predict(self, X):
+        pipe = self._checked(X)
+        F = pipe.named_steps["features"].transform(X)
+        return pipe.named_steps["model"].predict(pipe.named_steps["scale"].transform(F)) + self._offset(F), F
 
     def predict(self, X) -> np.ndarray:
         """Predicted defect length [mm] of each row."""
-        return self._from_target(self._checked(X).predict(X))
+        return np.exp(self._log_predict(X)[0])
 
     def _checked(self, X) -> Pipeline:
         # lengths are learnt relative to the training bearings' balls: another geometry would be extrapolation
@@ -306,19 +354,32 @@ class EnvelopeRegressor(RegressorMixin, BaseEstimator):
         return self.pipeline_
 
     def predict_interval(self, X, alpha=None) -> np.ndarray:
-        """Prediction interval [mm], shape [rows, 2]: the quantiles alpha / 2 and 1 - alpha / 2.
+        """Prediction interval [mm], shape [rows, 2], of coverage 1 - alpha (see Notes).
 
-        ``alpha`` (None: ``interval_alpha``) must be the one the quantile models were fitted with.
+        ``alpha`` (None: ``interval_alpha``) must be the one the model was fitted with.
         """
-        self._checked(X)
-        if not self.quantile_models_:
+        check_is_fitted(self, "pipeline_")
+        if not self.interval_halfwidth_:
             raise ValueError("interval_alpha=None: refit with interval_alpha in (0, 1) for prediction intervals")
         if alpha is not None and not np.isclose(alpha, self.interval_alpha):
             raise ValueError(f"alpha={alpha!r} differs from the fitted interval_alpha={self.interval_alpha!r}; "
                              "set_params(interval_alpha=...) and refit")
-        Z = Pipeline(self.pipeline_.steps[:2]).transform(X)
-        lo, hi = (self._from_target(m.predict(Z)) for _, m in sorted(self.quantile_models_.items()))
-        return np.column_stack([np.minimum(lo, hi), np.maximum(lo, hi)])  # quantile models may cross
+        t, F = self._log_predict(X)
+        w = np.array([self.interval_halfwidth_[int(g)] for g in self._groups(F)])
+        return np.exp(np.column_stack([t - w, t + w]))
+
+
+def _mondrian_halfwidths(abs_residual: np.ndarray, groups: np.ndarray, alpha: float, min_rows: int = 20) -> dict:
+    """Per group, the split-conformal quantile of |residual|: the ceil((n + 1)(1 - alpha))-th smallest of n.
+
+    A group with fewer than ``min_rows`` residuals takes the pooled quantile: its own would be a guess.
+    """
+    def quantile(r):
+        k = min(len(r), int(np.ceil((len(r) + 1) * (1 - alpha))))
+        return float(np.sort(r)[k - 1])
+
+    pooled = quantile(abs_residual)
+    return {g: quantile(abs_residual[groups == g]) if np.sum(groups == g) >= min_rows else pooled for g in (0, 1)}
 
 
 # --------------------------------------------------------------------------------------------------------------

@@ -15,6 +15,7 @@ import scipy.stats
 
 from spallsim.datasets import load, markdown_table, read_cwru, write_text_atomic
 from spallsim.models import metrics, persist
+from spallsim.models.domain import check_domain
 from spallsim.models.training import task_rows
 
 #: Outer-race records of the CWRU drive-end set and the healthy baseline they are scored against.
@@ -40,9 +41,16 @@ def load_model(model_dir):
     """A saved model and its metadata (``task``: detect | size), refusing folders ``spallsim train`` did not write."""
     est = persist.load(model_dir)
     meta = est.model_metadata_
-    if meta.get("task") not in ("detect", "size"):
-        raise ValueError(f"model={str(model_dir)!r} has task={meta.get('task')!r}; valid values are 'detect', 'size'")
+    if meta.get("task") not in ("detect", "size") or not meta.get("domain"):
+        raise ValueError(f"model={str(model_dir)!r} was not written by spallsim train (task={meta.get('task')!r}, "
+                         "no training domain)")
     return est, meta
+
+
+def _predict(est, meta, rows, what: str):
+    """``est.predict`` (or the outer-race score) on rows inside the model's training domain, else a clear error."""
+    check_domain(meta["domain"], rows, meta["class"], bearings=meta["task"] == "size")
+    return _outer_score(est, rows) if what == "score" else est.predict(rows)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -78,9 +86,9 @@ def evaluate_corpus(model_dir, data_dir, out_dir, split: str = "test") -> list[s
     if _same_corpus(meta, data_dir) and split == "train":
         title += " -- WARNING: the training split itself, not a held-out evaluation"
     if meta["task"] == "detect":
-        sections, lines = _detect_report(est, frame, y, out, new_figure, save_figure)
+        sections, lines = _detect_report(est, meta, frame, y, out, new_figure, save_figure)
     else:
-        sections, lines = _size_report(est, frame, y, out, new_figure, save_figure)
+        sections, lines = _size_report(est, meta, frame, y, out, new_figure, save_figure)
     write_text_atomic(out / "report.md", "\n\n".join([f"# Evaluation\n\n{title}", *sections]) + "\n")
     return [f"report: {out / 'report.md'}", *lines]
 
@@ -89,8 +97,8 @@ def _same_corpus(meta: dict, data_dir) -> bool:
     return meta.get("training", {}).get("corpus") == str(Path(data_dir).resolve())
 
 
-def _detect_report(est, frame, y, out, new_figure, save_figure):
-    pred = est.predict(frame)
+def _detect_report(est, meta, frame, y, out, new_figure, save_figure):
+    pred = _predict(est, meta, frame, "label")
     m = metrics.detection_metrics(y, pred, est.classes_)
     cm = pd.DataFrame(m["confusion"], columns=[f"pred {c}" for c in m["classes"]])
     cm.insert(0, "true", m["classes"])
@@ -110,8 +118,8 @@ def _detect_report(est, frame, y, out, new_figure, save_figure):
     return sections, [f"accuracy={m['accuracy']:.4f} n={m['n']}", f"macro_f1={m['macro_f1']:.4f}"]
 
 
-def _size_report(est, frame, y, out, new_figure, save_figure):
-    pred = est.predict(frame)
+def _size_report(est, meta, frame, y, out, new_figure, save_figure):
+    pred = _predict(est, meta, frame, "length")
     interval = est.predict_interval(frame) if metrics._has_interval(est) else None
     m = metrics.size_metrics(y, pred, interval)
     by_size = metrics.size_breakdown(frame, pred, interval, "defect_length_mm", metrics.SIZE_BINS_MM)
@@ -182,11 +190,9 @@ def _resample(rows: pd.DataFrame, fs_hz: float) -> pd.DataFrame:
     return rows
 
 
-def _window(est, meta) -> tuple[float, float]:
-    domain = meta.get("domain") or {}
-    if not domain:
-        raise ValueError(f"model {meta['class']} records no training domain (window length, rate)")
-    return float(domain["window_s"][0]), float(domain["fs_hz"][0])
+def _window(meta) -> tuple[float, float]:
+    """The window length [s] and rate [Hz] real recordings are cut and resampled to for a model."""
+    return float(meta["domain"]["window_s"][0]), float(meta["domain"]["fs_hz"][0])
 
 
 def _outer_score(est, rows) -> np.ndarray:
@@ -231,11 +237,11 @@ def evaluate_real(model_dirs, cwru_dir, out_dir) -> list[str]:
     out = _prepare_out(out_dir)
     results, windows = [], {}
     for est, meta in models:
-        key = _window(est, meta)
+        key = _window(meta)
         if key not in windows:
             windows[key] = cwru_windows(cwru_dir, *key)
         rows = windows[key]
-        score = _outer_score(est, rows) if meta["task"] == "detect" else est.predict(rows)
+        score = _predict(est, meta, rows, "score" if meta["task"] == "detect" else "length")
         results.append((f"{meta['class']} ({meta['task']})", meta, rows, np.asarray(score, float)))
     rows0 = results[0][2]
     results.append(("bpfo_score (training-free, dB)", {"task": "detect"}, rows0, bpfo_score(rows0)))

@@ -88,14 +88,14 @@ class TimingRuleEstimator(RegressorMixin, BaseEstimator):
         return [self._detect(r) for r in X.itertuples(index=False)]
 
     def transform(self, X):
-        """Per row: ``pass_rate_hz``, ``n_passes``, ``t_i_s``, ``impact_snr``, ``rpm_effective`` (DataFrame)."""
-
+        """Per row: ``pass_rate_hz``, ``n_passes``, ``t_i_s``, ``impact_snr``, ``coherence``, ``rpm_effective``."""
         _check_rows(X)
         rows = []
         for r in X.itertuples(index=False):
             p = self._detect(r)
             rows.append({"pass_rate_hz": p.pass_rate_hz, "n_passes": p.n_passes, "t_i_s": p.t_i_s,
-                         "impact_snr": p.impact_snr, "rpm_effective": _effective_rpm(r, p.pass_rate_hz)})
+                         "impact_snr": p.impact_snr, "coherence": p.coherence,
+                         "rpm_effective": _effective_rpm(r, p.pass_rate_hz)})
         return pd.DataFrame(rows, index=X.index)
 
     def predict(self, X) -> np.ndarray:

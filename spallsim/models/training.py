@@ -16,6 +16,7 @@ import numpy as np
 from spallsim._validate import check_choice
 from spallsim.datasets import load, shard_files
 from spallsim.models import metrics, persist
+from spallsim.models.domain import GEOMETRY, training_domain
 
 #: task -> (label column, what the model predicts)
 TASKS = {"detect": "fault", "size": "defect_length_mm"}
@@ -91,8 +92,9 @@ def train(data_dir, model: str, task: str, out_dir, *, progress: bool = True, ov
     if Path(out_dir).exists() and not overwrite:
         raise ValueError(f"out={str(out_dir)!r} exists; pass --overwrite to replace it")
     est = make_estimator(model, task, random_state, progress)
-    # the CNN streams its windows from the shards: read only the labels here
-    X, y = task_rows(load(data_dir, "train", columns=None if model == "envelope" else [TASKS[task]]), task)
+    # the CNN streams its windows from the shards: read only the labels and the domain's columns here
+    columns = None if model == "envelope" else [TASKS[task], "fs_hz", "duration_s", *GEOMETRY]
+    X, y = task_rows(load(data_dir, "train", columns=columns), task)
     if len(X) == 0:
         raise ValueError(f"the train split of {data_dir} has no rows for task={task!r}")
     if model == "cnn":
@@ -106,6 +108,6 @@ def train(data_dir, model: str, task: str, out_dir, *, progress: bool = True, ov
         validation = metrics.score(est, Xv, yv, task) if len(Xv) else {}
     meta = {"class": type(est).__name__, "model": model, "task": task, "label": TASKS[task],
             "training": {**provenance, "rows": len(X)},
-            "domain": est.domain_ if hasattr(est, "domain_") else None, "validation": validation}
+            "domain": training_domain(X), "validation": validation}
     persist.save(est, out_dir, metadata=meta, overwrite=overwrite)
     return meta
