@@ -88,30 +88,52 @@ def simulate_rows(rows: pd.DataFrame, bearings, sensor_names, with_clean: bool, 
     results = simulate_batch(cases, duration_s, fs_hz)
     out = []
     for r, rng, case, res in zip(records, rngs, cases, results, strict=True):
-        ff = case.bearing.fault_frequencies(case.operating.rpm)
         params = sensor.SensorParams(**{k: float(r[k]) for k in sensor_names})
-        signal, _ = sensor.measure(res.acceleration, fs_hz, ff.shaft_hz, params, rng, background)
-        b = case.bearing
-        row = {
-            "signal": np.asarray(signal, np.float32), "sample_id": int(r["sample_id"]), "split": r["split"],
-            "fs_hz": fs_hz, "duration_s": duration_s, "rpm": case.operating.rpm, "load_n": case.operating.load_n,
-            "fault": r["fault"], "snr_db": params.snr_db, "bearing": b.name, "n_balls": b.n_balls,
-            "ball_diameter_mm": b.ball_diameter_mm, "pitch_diameter_mm": b.pitch_diameter_mm,
-            "contact_angle_deg": b.contact_angle_deg, "shaft_hz": ff.shaft_hz, "bpfo_hz": ff.bpfo_hz,
-            "bpfi_hz": ff.bpfi_hz, "bsf_hz": ff.bsf_hz, "ftf_hz": ff.ftf_hz, "cage_slip": case.cage_slip,
-            "speed_ripple": case.speed_ripple, "speed_ripple_phase_deg": case.speed_ripple_phase_deg,
-            "ball0_angle_deg": case.ball0_angle_deg, "seed_entropy": str(int(r["seed_entropy"])),
-            "events": [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in e.items()}
-                       for e in res.events.to_dict("records")],
-        }
-        d = case.defect
-        row.update(defect_length_mm=d.length_mm if d else math.nan, defect_depth_mm=d.depth_mm if d else math.nan,
-                   defect_angle_deg=d.angle_deg if d else math.nan)
-        row.update({k: float(r[k]) for k in sensor_names})
+        signal, _ = sensor.measure(res.acceleration, fs_hz, case.bearing.fault_frequencies(case.operating.rpm).shaft_hz,
+                                   params, rng, background)
+        row = shard_row(res, signal, duration_s, params, sensor_names, sample_id=int(r["sample_id"]),
+                        split=r["split"], seed_entropy=str(int(r["seed_entropy"])))
         if with_clean:
             row["clean"] = (res.acceleration / G).astype(np.float32)
         out.append(row)
     return out
+
+
+def shard_row(result, signal, duration_s: float, params, stored, **ids) -> dict:
+    """One row of the shard schema: a simulation's labels and events beside its measured ``signal`` [g].
+
+    Parameters
+    ----------
+    result : spallsim.gen.SimulationResult
+        The run (its case gives the labels, its events the ground truth).
+    signal : numpy.ndarray
+        The measured window [g].
+    duration_s : float
+        Window length [s].
+    params : spallsim.gen.SensorParams
+        The sensor chain the window went through.
+    stored : sequence of str
+        Its parameters stored as their own columns (``snr_db`` always is).
+    **ids
+        ``sample_id``, ``split``, ``seed_entropy``.
+    """
+    case, b = result.case, result.case.bearing
+    ff = b.fault_frequencies(case.operating.rpm)
+    d = case.defect
+    return {
+        "signal": np.asarray(signal, np.float32), **ids, "fs_hz": result.fs_hz, "duration_s": duration_s,
+        "rpm": case.operating.rpm, "load_n": case.operating.load_n, "fault": "healthy" if d is None else "outer_race",
+        "snr_db": params.snr_db, "bearing": b.name, "n_balls": b.n_balls,
+        "ball_diameter_mm": b.ball_diameter_mm, "pitch_diameter_mm": b.pitch_diameter_mm,
+        "contact_angle_deg": b.contact_angle_deg, "shaft_hz": ff.shaft_hz, "bpfo_hz": ff.bpfo_hz,
+        "bpfi_hz": ff.bpfi_hz, "bsf_hz": ff.bsf_hz, "ftf_hz": ff.ftf_hz, "cage_slip": case.cage_slip,
+        "speed_ripple": case.speed_ripple, "speed_ripple_phase_deg": case.speed_ripple_phase_deg,
+        "ball0_angle_deg": case.ball0_angle_deg,
+        "events": [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in e.items()}
+                   for e in result.events.to_dict("records")],
+        "defect_length_mm": d.length_mm if d else math.nan, "defect_depth_mm": d.depth_mm if d else math.nan,
+        "defect_angle_deg": d.angle_deg if d else math.nan, **{k: float(getattr(params, k)) for k in stored},
+    }
 
 
 def _provenance(spec: CorpusSpec, with_clean: bool, background_name) -> dict:

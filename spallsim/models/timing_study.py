@@ -25,6 +25,7 @@ import pandas as pd
 
 from spallsim.datasets import markdown_table, write_text_atomic
 from spallsim.gen import Bearing, Case, Operating, OuterRaceDefect, SensorParams, measure, simulate_batch
+from spallsim.gen.corpus import shard_row
 from spallsim.models import timing, timing_rule
 
 BEARING = "6205"
@@ -91,21 +92,8 @@ def sweep_rows(lengths_mm=LENGTHS_MM, rpms=RPMS, loads_n=LOADS_N, depth_mm=DEPTH
              for (L, r, w), g in zip(grid, rngs, strict=True)]
     rows = []
     for i, (case, res, g) in enumerate(zip(cases, simulate_batch(cases, duration_s, fs_hz), rngs, strict=True)):
-        ff = b.fault_frequencies(case.operating.rpm)
-        signal, _ = measure(res.acceleration, fs_hz, ff.shaft_hz, params, g)
-        rows.append({
-            "signal": signal, "sample_id": i, "split": "test", "fs_hz": fs_hz, "duration_s": duration_s,
-            "rpm": case.operating.rpm, "load_n": case.operating.load_n, "fault": "outer_race",
-            "defect_length_mm": case.defect.length_mm, "defect_depth_mm": depth_mm, "defect_angle_deg": 0.0,
-            "snr_db": snr_db, "bearing": b.name, "n_balls": b.n_balls, "ball_diameter_mm": b.ball_diameter_mm,
-            "pitch_diameter_mm": b.pitch_diameter_mm, "contact_angle_deg": b.contact_angle_deg,
-            "shaft_hz": ff.shaft_hz, "bpfo_hz": ff.bpfo_hz, "bpfi_hz": ff.bpfi_hz, "bsf_hz": ff.bsf_hz,
-            "ftf_hz": ff.ftf_hz, "cage_slip": cage_slip, "speed_ripple": 0.0, "speed_ripple_phase_deg": 0.0,
-            "ball0_angle_deg": case.ball0_angle_deg,
-            "events": [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in e.items()}
-                       for e in res.events.to_dict("records")],
-            **params.as_dict(),
-        })
+        signal, _ = measure(res.acceleration, fs_hz, b.fault_frequencies(case.operating.rpm).shaft_hz, params, g)
+        rows.append(shard_row(res, signal, duration_s, params, params.as_dict(), sample_id=i, split="test"))
     return pd.DataFrame(rows)
 
 
