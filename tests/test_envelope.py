@@ -155,18 +155,13 @@ def test_regressor_contract_and_interval():
         EnvelopeRegressor().fit(X, np.zeros(len(X)))
 
 
-def test_mondrian_conformal_widths_cover_each_group():
-    from spallsim.models.envelope import _mondrian_halfwidths
+def test_conformal_width_covers_its_share():
+    from spallsim.models.envelope import _conformal_quantile
 
-    rng = np.random.default_rng(0)
-    groups = np.r_[np.zeros(400, int), np.ones(100, int)]
-    r = np.abs(rng.normal(0.0, np.where(groups == 1, 0.02, 0.3)))  # the clear-impact group errs 15x less
-    w = _mondrian_halfwidths(r, groups, alpha=0.1)
-    for g in (0, 1):
-        assert 0.9 <= np.mean(r[groups == g] <= w[g]) <= 0.92  # ceil((n + 1) 0.9) / n
-    assert w[0] / w[1] == pytest.approx(15, rel=0.3)
-    assert _mondrian_halfwidths(r[:410], groups[:410], 0.1)[1] == _mondrian_halfwidths(r[:410], groups[:410] * 0,
-                                                                                         0.1)[0]  # 10 rows: pooled
+    r = np.abs(np.random.default_rng(0).normal(0.0, 0.3, 400))
+    w = _conformal_quantile(r, alpha=0.1)
+    assert np.mean(r <= w) == pytest.approx(np.ceil(401 * 0.9) / 400)  # the finite-sample rank
+    assert w == pytest.approx(0.3 * 1.645, rel=0.1)  # the normal's 90 % two-sided quantile
 
 
 @pytest.fixture(scope="module")

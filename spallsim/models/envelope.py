@@ -67,6 +67,10 @@ def _feature_names(n_harmonics: int) -> list[str]:
     return [*names, "rms", "kurtosis", "crest_factor"]
 
 
+#: Averaged-burst SNR above which the timing rule's length is trusted (one of the regressor's two groups) [-].
+CLEAR_IMPACT_SNR = 5.0
+#: Fewest training rows for a group's own model and interval.
+MIN_GROUP_ROWS = 20
 #: Features :class:`EnvelopeFeatures` adds with ``timing=True``: the timing rule's measurements of the window.
 TIMING_FEATURES = ("timing_log_length_mm", "timing_impact_snr", "timing_coherence", "timing_slip")
 
@@ -287,13 +291,14 @@ class EnvelopeRegressor(RegressorMixin, BaseEstimator):
     -----
     The target is log(length): lengths span decades and errors are relative. With ``timing`` the model learns the
     residual log(length) - log(l_t) from the timing rule's engine-corrected length l_t (0 where the rule found no
-    impact, a case the forest tells apart by ``timing_impact_snr`` = 0). Trees cannot extrapolate, so a length
-    range held out of training would otherwise be predicted as its neighbours; the residual is small and nearly
-    constant across lengths, so it carries over.
+    impact). Trees cannot extrapolate, so a length range held out of training would otherwise be predicted as its
+    neighbours; the residual is small and nearly constant across lengths, so it carries over.
 
-    The interval is split-conformal on 5-fold cross-validated residuals (Lei et al. 2018), Mondrian by whether
-    the timing rule detected a clear impact (``timing_impact_snr`` >= 5): the two groups' errors differ tenfold,
-    and one width for both would over-cover one and under-cover the other.
+    Two models, Mondrian by whether the rule saw a clear impact (``timing_impact_snr`` >= 5): with one, the
+    clear windows' near-zero residuals share leaves with the others' large ones and inherit their noise. Each
+    group's interval is split-conformal on its 5-fold cross-validated residuals (Lei et al. 2018): their errors
+    differ tenfold, and one width for both would over-cover one group and under-cover the other. A group with
+    fewer than ``MIN_GROUP_ROWS`` training rows is served by a model of all rows.
     """
 
     def __init__(self, band_hz=None, n_levels=6, n_harmonics=3, regressor=None, interval_alpha=0.1,
@@ -313,34 +318,43 @@ class EnvelopeRegressor(RegressorMixin, BaseEstimator):
         if not np.all(y > 0):
             raise ValueError("y must be > 0 [mm]: healthy rows have no defect length")
         self.domain_ = training_domain(X)
-        reg = (RandomForestRegressor(n_estimators=300, min_samples_leaf=2, random_state=self.random_state)
-               if self.regressor is None else clone(self.regressor))
         features = _features(self).fit(X)
-        F = features.transform(X)  # computed once, for the model and its cross-validation
+        F = features.transform(X)  # computed once, for the models and their cross-validation
         features.set_params(progress=False)  # the bar is for fitting; predictions stay quiet
         scale = StandardScaler().fit(F)
-        residual = np.log(y) - self._offset(F)
-        reg.fit(scale.transform(F), residual)
-        self.pipeline_ = Pipeline([("features", features), ("scale", scale), ("model", reg)])
-        self.interval_halfwidth_ = {}
-        if self.interval_alpha is not None:
-            folds = KFold(5, shuffle=True, random_state=self.random_state)
-            cv = cross_val_predict(clone(reg), scale.transform(F), residual, cv=folds)
-            self.interval_halfwidth_ = _mondrian_halfwidths(np.abs(residual - cv), self._groups(F),
-                                                            float(self.interval_alpha))
+        Z, residual, groups = scale.transform(F), np.log(y) - self._offset(F), self._groups(F)
+        self.models_, self.interval_halfwidth_ = {}, {}
+        for g in (0, 1):
+            rows = groups == g if np.sum(groups == g) >= MIN_GROUP_ROWS else np.ones(len(F), bool)
+            self.models_[g] = self._new_model().fit(Z[rows], residual[rows])
+            if self.interval_alpha is not None:
+                folds = KFold(5, shuffle=True, random_state=self.random_state)
+                cv = cross_val_predict(self._new_model(), Z[rows], residual[rows], cv=folds)
+                self.interval_halfwidth_[g] = _conformal_quantile(np.abs(residual[rows] - cv),
+                                                                  float(self.interval_alpha))
+        self.pipeline_ = Pipeline([("features", features), ("scale", scale)])
         return self
+
+    def _new_model(self):
+        return (RandomForestRegressor(n_estimators=300, min_samples_leaf=2, random_state=self.random_state)
+                if self.regressor is None else clone(self.regressor))
 
     def _offset(self, F) -> np.ndarray:
         return F[:, -len(TIMING_FEATURES)] if self.timing else np.zeros(len(F))
 
     def _groups(self, F) -> np.ndarray:
-        clear = F[:, -len(TIMING_FEATURES) + 1] >= 5.0 if self.timing else np.zeros(len(F), bool)
+        clear = F[:, -len(TIMING_FEATURES) + 1] >= CLEAR_IMPACT_SNR if self.timing else np.zeros(len(F), bool)
         return clear.astype(int)
 
     def _log_predict(self, X):
         pipe = self._checked(X)
         F = pipe.named_steps["features"].transform(X)
-        return pipe.named_steps["model"].predict(pipe.named_steps["scale"].transform(F)) + self._offset(F), F
+        Z, groups = pipe.named_steps["scale"].transform(F), self._groups(F)
+        t = self._offset(F).copy()  # a column view of F otherwise
+        for g, model in self.models_.items():
+            if np.any(groups == g):
+                t[groups == g] += model.predict(Z[groups == g])
+        return t, groups
 
     def predict(self, X) -> np.ndarray:
         """Predicted defect length [mm] of each row."""
@@ -364,22 +378,15 @@ class EnvelopeRegressor(RegressorMixin, BaseEstimator):
         if alpha is not None and not np.isclose(alpha, self.interval_alpha):
             raise ValueError(f"alpha={alpha!r} differs from the fitted interval_alpha={self.interval_alpha!r}; "
                              "set_params(interval_alpha=...) and refit")
-        t, F = self._log_predict(X)
-        w = np.array([self.interval_halfwidth_[int(g)] for g in self._groups(F)])
+        t, groups = self._log_predict(X)
+        w = np.array([self.interval_halfwidth_[int(g)] for g in groups])
         return np.exp(np.column_stack([t - w, t + w]))
 
 
-def _mondrian_halfwidths(abs_residual: np.ndarray, groups: np.ndarray, alpha: float, min_rows: int = 20) -> dict:
-    """Per group, the split-conformal quantile of |residual|: the ceil((n + 1)(1 - alpha))-th smallest of n.
-
-    A group with fewer than ``min_rows`` residuals takes the pooled quantile: its own would be a guess.
-    """
-    def quantile(r):
-        k = min(len(r), int(np.ceil((len(r) + 1) * (1 - alpha))))
-        return float(np.sort(r)[k - 1])
-
-    pooled = quantile(abs_residual)
-    return {g: quantile(abs_residual[groups == g]) if np.sum(groups == g) >= min_rows else pooled for g in (0, 1)}
+def _conformal_quantile(abs_residual: np.ndarray, alpha: float) -> float:
+    """The split-conformal half-width: the ceil((n + 1)(1 - alpha))-th smallest of the n |residuals|."""
+    k = min(len(abs_residual), int(np.ceil((len(abs_residual) + 1) * (1 - alpha))))
+    return float(np.sort(abs_residual)[k - 1])
 
 
 # --------------------------------------------------------------------------------------------------------------
