@@ -1,4 +1,4 @@
-"""Command line: ``spallsim simulate | generate | inspect | train | evaluate | reproduce``.
+"""Command line: ``spallsim simulate | generate | inspect | train | evaluate | bench | reproduce``.
 
 Every argument is checked before any simulation starts; a bad one ends the command with one line
 ``spallsim: error: <message>`` on stderr, exit status 2, and no file written.
@@ -17,6 +17,7 @@ import pyarrow as pa
 
 from spallsim import __version__, reproduce
 from spallsim._validate import check_choice
+from spallsim.bench import cli as bench_cli
 from spallsim.datasets import write_table_atomic
 from spallsim.gen import Bearing, Case, Operating, OuterRaceDefect, simulate_batch
 
@@ -77,6 +78,7 @@ def _build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--real", nargs="+", metavar="ARG", help="cwru [DIR]: the CWRU recordings (default folder "
                                                               "shared/data/cwru beside the repository)")
     ev.add_argument("--out", type=Path, required=True, help="report folder")
+    bench_cli.add_parser(sub)
     rep = sub.add_parser("reproduce", help="reproduce a published result")
     rep.add_argument("target", choices=["paper"], help="paper: Moazen-Ahmadi & Howard (2013), Figs. 5 and 7")
     rep.add_argument("--out", type=Path, required=True, help="output folder")
@@ -248,6 +250,11 @@ def _real_dir(real: list[str]) -> Path:
     return folder
 
 
+def _bench(args) -> None:
+    for line in bench_cli.run(args):
+        print(line)
+
+
 def _reproduce(args) -> None:
     for line in reproduce.summary(reproduce.reproduce_paper(args.out)):
         print(line)
@@ -269,7 +276,7 @@ def main(argv=None) -> int:
     try:
         args = _build_parser().parse_args(argv)
         {"simulate": _simulate, "generate": _generate, "inspect": _inspect, "train": _train, "evaluate": _evaluate,
-         "reproduce": _reproduce}[args.command](args)
+         "bench": _bench, "reproduce": _reproduce}[args.command](args)
     except (ValueError, FloatingPointError, reproduce.PlotExtraMissing) as exc:
         for line in str(exc).splitlines() or [""]:  # a spec reports each bad field on its own line
             print(f"spallsim: error: {line}", file=sys.stderr)

@@ -1,0 +1,282 @@
+"""The benchmark suite: tasks, frozen manifests, predictions checks, scores, the CLI and the stored baselines.
+
+The corpora are the small versions of the tasks (``baselines.small_task``): their rows are the first rows of the
+frozen corpora, so preparing them verifies them against the shipped manifests.
+"""
+
+import json
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from spallsim import cli
+from spallsim.bench import baselines, corpus, load_task, manifest, scoring
+from spallsim.bench import cli as bench_cli
+from spallsim.datasets.cwru import DEFAULT_DIR
+
+HAVE_CWRU = (DEFAULT_DIR / "normal_0_97.mat").is_file()
+TASKS = ["detect", "size", "events"] + (["sim2real"] if HAVE_CWRU else [])
+
+
+def bench(argv) -> list[str]:
+    """``spallsim bench ...`` as spallsim.cli wires it: add_parser on the sub-commands, then run."""
+    parser = cli._Parser(prog="spallsim")
+    bench_cli.add_parser(parser.add_subparsers(dest="command", required=True, parser_class=cli._Parser))
+    return bench_cli.run(parser.parse_args(["bench", *argv]))
+
+
+@pytest.fixture(scope="module")
+def prepared(tmp_path_factory):
+    """Task name -> (small task, its prepared and verified folder, prepare()'s info)."""
+    root = tmp_path_factory.mktemp("bench")
+    out = {}
+    for name in TASKS:
+        task = baselines.small_task(name)
+        out[name] = (task, root / name, corpus.prepare(task, root / name, workers=1, progress=False))
+    return out
+
+
+def perfect(task) -> pd.DataFrame:
+    """Predictions equal to the stored ground truth."""
+    truth = manifest.truth_frame(task)
+    pred = truth[["sample_id"]].copy()
+    if task.name == "detect":
+        pred["fault"] = truth["fault"]
+        pred["score"] = (truth["fault"] != "healthy").astype(float)
+    elif task.name == "size":
+        pred["defect_length_mm"] = truth["defect_length_mm"]
+        pred["lower_mm"], pred["upper_mm"] = 0.9 * truth["defect_length_mm"], 1.1 * truth["defect_length_mm"]
+    elif task.name == "events":
+        pred["t_entry"], pred["t_exit_impact"] = truth["t_entry"], truth["t_exit_impact"]
+    else:
+        pred["score"] = (truth["fault"] != "healthy").astype(float)
+    return pred
+
+
+# --- tasks -----------------------------------------------------------------------------------------------------
+
+def test_list_shows_every_task_and_fault_type_as_not_available():
+    lines = bench(["list"])
+    text = "\n".join(lines)
+    for name in ("detect", "fault-type", "size", "events", "sim2real"):
+        assert f"| {name} |" in text
+    row = next(line for line in lines if line.startswith("| fault-type |"))
+    assert "NOT YET AVAILABLE" in row and "inner-race and ball" in row
+    assert "560 windows of 0.5 s (320 train, 240 test)" in text
+
+
+def test_fault_type_is_refused_with_a_reason(tmp_path):
+    for argv in (["prepare", "fault-type", "--out", str(tmp_path / "x")],
+                 ["score", "fault-type", "--predictions", str(tmp_path / "p.csv")]):
+        with pytest.raises(ValueError, match="not available yet: needs inner-race and ball defects"):
+            bench(argv)
+    with pytest.raises(ValueError, match="did you mean 'detect'"):
+        load_task("detcet")
+
+
+def test_small_version_is_the_first_rows_of_the_frozen_corpus():
+    full, small = load_task("size"), load_task("size", n_samples={"train": 5, "test": 3})
+    for part in ("train", "test"):
+        pd.testing.assert_frame_equal(small.specs[part].plan(), full.specs[part].plan().head(len(small.specs[part]
+                                                                                               .plan())))
+    assert small.specs["test"].n_samples == 3 and not small.is_full() and full.is_full()
+    with pytest.raises(ValueError, match=r"n_samples\['test'\]=999 is out of range"):
+        load_task("size", n_samples={"test": 999})
+
+
+def test_detect_test_ranges_lie_beyond_the_training_ranges():
+    task = load_task("detect")
+    train, test = task.specs["train"], task.specs["test"]
+    for get in (lambda s: s.operating.rpm, lambda s: s.operating.load_n, lambda s: s.sensor["snr_db"]):
+        (lo, hi), (tlo, thi) = get(train).support(), get(test).support()
+        assert tlo < lo and thi >= hi
+
+
+# --- prepare and verify ----------------------------------------------------------------------------------------
+
+def test_prepare_verifies_against_the_frozen_manifest(prepared):
+    for name, (task, folder, info) in prepared.items():
+        assert info["task"] == name and set(info["verification"]) == {"train", "test"}
+        for v in info["verification"].values():
+            assert v["max_deviation"] <= manifest.RTOL_WINDOW and v["median_deviation"] <= manifest.RTOL_MEDIAN
+        assert len(corpus.load_split(folder, "test", columns=["sample_id"])) == len(manifest.truth_frame(task))
+    task, folder, _ = prepared["detect"]
+    assert len(corpus.load_split(folder, "train")) + len(corpus.load_split(folder, "validation")) == 40
+
+
+def test_prepare_completes_its_own_folder_and_refuses_another_task(prepared, tmp_path):
+    task, folder, info = prepared["events"]
+    assert corpus.prepare(task, folder, workers=1, progress=False) == info  # nothing left to generate
+    with pytest.raises(ValueError, match="holds task 'events'"):
+        corpus.prepare(baselines.small_task("detect"), folder, progress=False)
+    with pytest.raises(ValueError, match="from the full task only"):
+        corpus.freeze(task, folder, path=tmp_path / "manifest.json")
+
+
+def test_verification_catches_changed_labels_signals_and_events(prepared):
+    task, folder, _ = prepared["events"]
+    frame = corpus._read_part(folder, "train")
+    frozen = json.loads(json.dumps(manifest.load_manifest(task)["parts"]["train"]))
+    n = task.specs["train"].n_samples
+    assert manifest.compare_part("train", frozen, frame, n)[1] == []
+    bad = json.loads(json.dumps(frozen))
+    bad["labels"][3] = "0" * 16
+    bad["signal_rms_g"][5] = [v * 1.1 for v in bad["signal_rms_g"][5]]
+    k = next(i for i, e in enumerate(bad["events"]) if e[0] > 0)
+    bad["events"][k][0] += 1
+    problems = "\n".join(manifest.compare_part("train", bad, frame, n)[1])
+    assert "labels of 1 window(s) differ" in problems and "(sample_id 3)" in problems
+    assert "signal of 1 window(s) deviates by up to 0.0" in problems and "(sample_id 5)" in problems
+    assert f"event counts of 1 window(s) differ (sample_id {k})" in problems
+    # the same noise re-drawn everywhere: every window within the per-window bound, the median far beyond
+    drift = json.loads(json.dumps(frozen))
+    drift["signal_rms_g"] = [[v * 1.01 for v in row] for row in drift["signal_rms_g"]]
+    assert "median deviation" in "\n".join(manifest.compare_part("train", drift, frame, n)[1])
+    assert "holds 40 windows where the manifest has 39" in manifest.compare_part("train", frozen, frame, 39)[1][0]
+
+
+# --- predictions files -----------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("change, message", [
+    (lambda p: p.iloc[1:], r"lack 1 of the 16 test windows of detect: sample_id 0"),
+    (lambda p: pd.concat([p, p.iloc[:2]]), r"list sample_id 0, 1 more than once"),
+    (lambda p: p.assign(sample_id=p["sample_id"] + 1000), r"16 sample_id\(s\) that are not test windows"),
+    (lambda p: p.rename(columns={"score": "scroe"}), r"unknown column 'scroe'; did you mean 'score'\?"),
+    (lambda p: p.drop(columns=["fault"]), r"lack the column 'fault' \(task detect takes sample_id, fault and "
+                                          r"optionally score\)"),
+    (lambda p: p.assign(fault="faulty"), r"fault holds 'faulty' .* valid values are 'healthy', 'outer_race'"),
+    (lambda p: p.assign(score=np.nan), r"score holds 16 missing or non-numeric value"),
+    (lambda p: p.assign(sample_id=p["sample_id"] + 0.5), r"sample_id holds 16 value\(s\) that are not integers"),
+])
+def test_bad_predictions_are_refused_with_one_line(change, message):
+    task = baselines.small_task("detect")
+    with pytest.raises(ValueError, match=message) as err:
+        scoring.score(task, change(perfect(task)))
+    assert "\n" not in str(err.value)
+
+
+def test_bad_size_and_event_predictions(tmp_path):
+    size, events = baselines.small_task("size"), baselines.small_task("events")
+    with pytest.raises(ValueError, match="lower_mm without upper_mm"):
+        scoring.score(size, perfect(size).drop(columns=["upper_mm"]))
+    with pytest.raises(ValueError, match="lower_mm exceeds upper_mm in 16 row"):
+        scoring.score(size, perfect(size).rename(columns={"lower_mm": "upper_mm", "upper_mm": "lower_mm"}))
+    pred = perfect(events).astype({"t_entry": object})
+    pred.at[0, "t_entry"] = "0.1, 0.2"
+    with pytest.raises(ValueError, match=r"t_entry of sample_id 0 is '0.1, 0.2', not a JSON array"):
+        scoring.score(events, pred)
+    with pytest.raises(ValueError, match=r"must end in .parquet or .csv"):
+        scoring.score(events, tmp_path / "p.txt")
+    with pytest.raises(ValueError, match=r"p.csv' does not exist"):
+        scoring.score(events, tmp_path / "p.csv")
+
+
+# --- scores ----------------------------------------------------------------------------------------------------
+
+def test_perfect_predictions_score_perfectly():
+    for name in TASKS:
+        task = baselines.small_task(name)
+        m = scoring.score(task, perfect(task))["metrics"]
+        expected = {"detect": {"macro_f1": 1.0, "auroc": 1.0}, "size": {"mae_mm": 0.0, "coverage": 1.0},
+                    "events": {"f1": 1.0, "median_abs_error_ms": 0.0}, "sim2real": {"auroc_mean": 1.0}}[name]
+        assert {k: m[k] for k in expected} == pytest.approx(expected)
+
+
+def test_event_matching_is_one_to_one_within_the_tolerance():
+    err = scoring.match_events([0.010, 0.020], [0.0101, 0.0102, 0.0204, 0.030], 0.25e-3)
+    assert err == pytest.approx([1e-4])  # 0.0102 loses 0.010 to the closer 0.0101; 0.0204 is 0.4 ms off
+    assert scoring.match_events([], [0.1], 1e-3).size == 0
+
+
+def test_curves_bin_the_metric_by_condition():
+    task = baselines.small_task("size")
+    pred = perfect(task).assign(defect_length_mm=lambda p: p["defect_length_mm"] * 1.5)
+    scores = scoring.score(task, pred)
+    assert set(scores["curves"]) == {"snr_db", "rpm", "defect_length_mm"}
+    rows = scores["curves"]["defect_length_mm"]
+    assert sum(r["n"] for r in rows) == 16
+    assert all(r["mae_mm"] == pytest.approx(0.5 * 0.5 * (r["lo"] + r["hi"]), rel=0.5) for r in rows)
+    assert scores["metrics"]["bias_mm"] > 0
+
+
+def test_cli_scores_a_csv_file_and_writes_the_report(tmp_path):
+    task = baselines.small_task("events")
+    pred = perfect(task)
+    pred["t_entry"] = [json.dumps(list(t)) for t in pred["t_entry"]]
+    pred["t_exit_impact"] = "[]"
+    path = tmp_path / "pred.csv"
+    pred.to_csv(path, index=False)
+    scores = scoring.score(task, path)
+    assert scores["metrics"]["precision"] == 1.0 and 0.4 < scores["metrics"]["recall"] < 0.6
+    from spallsim.bench.report import leaderboard_lines, write_report
+
+    lines = leaderboard_lines(task, scores, name="mine")
+    assert lines[0].startswith("events (v1): 16 test windows; headline f1") and "| mine |" in lines[3]
+    assert any(line.startswith("| timing") for line in lines)
+    report = write_report(task, scores, tmp_path / "report", title="mine")
+    text = report.read_text()
+    assert "## f1 by snr_db" in text and "## per kind" in text
+    assert {p.name for p in report.parent.glob("*.png")} == {"curve_snr_db.png", "curve_rpm.png",
+                                                            "curve_defect_length_mm.png", "timing_errors.png"}
+
+
+def test_cli_score_on_a_parquet_file(tmp_path):
+    task = load_task("detect")
+    path = tmp_path / "pred.parquet"
+    perfect(task).to_parquet(path)
+    lines = bench(["score", "detect", "--predictions", str(path)])
+    assert lines[0] == "detect (v1): 240 test windows; headline macro_f1"
+    assert lines[3].startswith("| predictions | 1 | 1 | 1 |")
+
+
+def test_evaluate_fits_on_training_rows_and_hides_the_labels(prepared):
+    from sklearn.base import BaseEstimator, ClassifierMixin
+
+    task, folder, _ = prepared["detect"]
+
+    class Spy(ClassifierMixin, BaseEstimator):
+        def fit(self, X, y):
+            self.fit_columns_, self.classes_ = set(X.columns), np.unique(y)
+            return self
+
+        def predict(self, X):
+            self.predict_columns_ = set(X.columns)
+            return np.where(X["rpm"] > 1200, "outer_race", "healthy")
+
+    spy = Spy()
+    scores = baselines.evaluate(spy, task, folder)
+    assert {"fault", "events", "defect_length_mm"} <= spy.fit_columns_
+    assert spy.predict_columns_ == set(baselines.INPUT_COLUMNS)
+    assert 0 <= scores["metrics"]["macro_f1"] <= 1 and scores["metrics"]["auroc"] is None  # no predict_proba
+
+
+# --- stored baselines ------------------------------------------------------------------------------------------
+
+def test_stored_baselines_cover_every_task_and_rescore_to_their_numbers():
+    stored = baselines.stored_baselines()
+    for version in ("full", "small"):
+        for name in ("detect", "size", "events", "sim2real"):
+            results = stored[version][name]
+            assert results["_task_hash"] == baselines.task_hash(name), f"{name}: task changed, rerun baselines"
+            assert set(results) - {"_task_hash", "_prepare_seconds"} == set(baselines.BASELINES[name])
+            task = load_task(name) if version == "full" else baselines.small_task(name)
+            for baseline, r in results.items():
+                if not baseline.startswith("_") and r["status"] == "ok":
+                    m = scoring.score(task, pd.DataFrame(r["predictions"]))["metrics"]
+                    assert m == pytest.approx(r["metrics"], nan_ok=True), f"{name}/{baseline}: scoring changed"
+
+
+def test_stored_baselines_are_not_stale(prepared):
+    """Recompute the small version on the prepared small corpora: it must equal the stored small version, which
+    the same run of ``spallsim bench baselines --store`` wrote beside the full numbers."""
+    stored = baselines.stored_baselines()["small"]
+    new = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for name, (task, folder, _) in prepared.items():
+            train = baselines.training_rows(task, folder)
+            new[name] = {"_task_hash": baselines.task_hash(task),
+                         **{b: baselines.run_baseline(b, task, folder, train) for b in baselines.BASELINES[name]}}
+    assert baselines.compare_results(stored, new) == [], "stale: rerun spallsim bench baselines --store"
