@@ -195,9 +195,9 @@ def predictions_of(estimator, X: pd.DataFrame, task) -> pd.DataFrame:
 
 def _faulty_score(estimator, X):
     if hasattr(estimator, "predict_proba"):
-        from spallsim.models.evaluation import _outer_score
+        from spallsim.models.evaluation import outer_race_score
 
-        return np.asarray(_outer_score(estimator, X), float)
+        return np.asarray(outer_race_score(estimator, X), float)
     if hasattr(estimator, "decision_function"):
         return np.asarray(estimator.decision_function(X), float)
     return None

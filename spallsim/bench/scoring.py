@@ -351,10 +351,10 @@ def _event_curve(values: pd.Series, counts: pd.DataFrame, edges) -> list[dict]:
 
 
 def _score_sim2real(task, truth, pred):
-    from spallsim.models.evaluation import _per_record
+    from spallsim.models.evaluation import per_record_scores
 
     rows = truth.assign(record=truth["record"].astype(int))
-    table = _per_record("predictions", "detect", rows, pred["score"].to_numpy(float))
+    table = per_record_scores("predictions", "detect", rows, pred["score"].to_numpy(float))
     table = table[table["record"] != task.real["healthy"]]
     out = {f"auroc_{int(r)}": float(a) for r, a in zip(table["record"], table["auroc_vs_97"], strict=True)}
     out["auroc_mean"] = float(np.mean(list(out.values())))

@@ -50,7 +50,7 @@ def load_model(model_dir):
 def _predict(est, meta, rows, what: str):
     """``est.predict`` (or the outer-race score) on rows inside the model's training domain, else a clear error."""
     check_domain(meta["domain"], rows, meta["class"], bearings=meta["task"] == "size")
-    return _outer_score(est, rows) if what == "score" else est.predict(rows)
+    return outer_race_score(est, rows) if what == "score" else est.predict(rows)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -195,7 +195,7 @@ def _window(meta) -> tuple[float, float]:
     return float(meta["domain"]["window_s"][0]), float(meta["domain"]["fs_hz"][0])
 
 
-def _outer_score(est, rows) -> np.ndarray:
+def outer_race_score(est, rows) -> np.ndarray:
     """A detector's outer-race score: P(outer_race), else P(not healthy)."""
     p = est.predict_proba(rows)
     classes = list(est.classes_)
@@ -245,7 +245,7 @@ def evaluate_real(model_dirs, cwru_dir, out_dir) -> list[str]:
         results.append((f"{meta['class']} ({meta['task']})", meta, rows, np.asarray(score, float)))
     rows0 = results[0][2]
     results.append(("bpfo_score (training-free, dB)", {"task": "detect"}, rows0, bpfo_score(rows0)))
-    table = pd.concat([_per_record(name, meta["task"], rows, s) for name, meta, rows, s in results],
+    table = pd.concat([per_record_scores(name, meta["task"], rows, s) for name, meta, rows, s in results],
                       ignore_index=True)
     head = _headline(results)
     _plot_real(results, out, new_figure, save_figure)
@@ -266,7 +266,9 @@ def evaluate_real(model_dirs, cwru_dir, out_dir) -> list[str]:
     return [*lines, _last_line(results, head)]
 
 
-def _per_record(name: str, task: str, rows, score) -> pd.DataFrame:
+def per_record_scores(name: str, task: str, rows, score) -> pd.DataFrame:
+    """Per CWRU record: its labels, window count, median score and (detectors) the AUROC of its windows against
+    those of the healthy record 97."""
     healthy = rows["record"].to_numpy() == CWRU_HEALTHY
     out = []
     for rec, idx in rows.groupby("record").indices.items():
