@@ -32,6 +32,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from spallsim._validate import check_choice, check_positive, check_range
+from spallsim.models.domain import check_rows
 from spallsim.models.spectra import order_spectrum
 
 REPRESENTATIONS = ("envelope", "raw")
@@ -156,13 +157,7 @@ def _input_spec(fs_rows, lengths, fs_hz) -> tuple[float, int]:
 
 
 def _check_frame(X, representation: str) -> pd.DataFrame:
-    if not isinstance(X, pd.DataFrame):
-        raise TypeError(f"X must be a pandas DataFrame of corpus rows; got {type(X).__name__}")
-    for c in ROW_COLUMNS[representation]:
-        if c not in X.columns:
-            raise ValueError(f"X lacks the column {c!r}; representation={representation!r} needs "
-                             f"{list(ROW_COLUMNS[representation])}")
-    return X
+    return check_rows(X, ROW_COLUMNS[representation], f"representation={representation!r}")
 
 
 def _row_args(X: pd.DataFrame, representation: str):

@@ -8,12 +8,43 @@ return silently wrong numbers, a model refuses rows outside its domain with a on
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
+import pandas as pd
+
+from spallsim.gen import Bearing
 
 #: Geometry columns that identify a bearing to a model.
 GEOMETRY = ("n_balls", "ball_diameter_mm", "pitch_diameter_mm", "contact_angle_deg")
+#: Columns a model reading the signal at the fault frequencies needs (envelope features, timing rule).
+ROW_COLUMNS = ("signal", "fs_hz", "rpm", *GEOMETRY)
 #: Window lengths within this fraction of a training length are accepted.
 LENGTH_TOLERANCE = 0.05
+
+
+def check_rows(X, columns, model: str) -> pd.DataFrame:
+    """``X`` itself if it is a DataFrame of corpus rows holding ``columns``; else a TypeError or a one-line
+    ValueError naming the missing columns and what ``model`` needs."""
+    if not isinstance(X, pd.DataFrame):
+        raise TypeError(f"X must be a pandas DataFrame of corpus rows; got {type(X).__name__}")
+    missing = [c for c in columns if c not in X.columns]
+    if missing:
+        raise ValueError(f"X lacks the column{'s' * (len(missing) > 1)} {', '.join(missing)}; "
+                         f"{model} needs {list(columns)}")
+    return X
+
+
+def row_bearing(r) -> Bearing:
+    """The bearing of a corpus row (a namedtuple from ``itertuples``), from its geometry columns."""
+    return _bearing(*_geometry(r))
+
+
+@functools.lru_cache(maxsize=64)
+def _bearing(n_balls: int, ball_diameter_mm: float, pitch_diameter_mm: float, contact_angle_deg: float) -> Bearing:
+    # a corpus holds a few geometries and many rows: build each Bearing once
+    return Bearing(n_balls=n_balls, ball_diameter_mm=ball_diameter_mm, pitch_diameter_mm=pitch_diameter_mm,
+                   contact_angle_deg=contact_angle_deg)
 
 
 def training_domain(X) -> dict:

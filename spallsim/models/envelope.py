@@ -7,10 +7,7 @@ sit :class:`EnvelopeFeatures` (a scikit-learn transformer of corpus rows), :clas
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
-import pandas as pd
 from sklearn.base import BaseEstimator, ClassifierMixin, RegressorMixin, TransformerMixin, clone
 from sklearn.ensemble import RandomForestRegressor
 from sklearn.linear_model import LogisticRegression
@@ -21,27 +18,12 @@ from sklearn.utils.validation import check_is_fitted
 from tqdm.auto import tqdm
 
 from spallsim._validate import check_positive
-from spallsim.gen import Bearing
-from spallsim.models.domain import check_domain, training_domain
+from spallsim.models.domain import ROW_COLUMNS, check_domain, check_rows, row_bearing, training_domain
 from spallsim.models.spectra import _as_signal, line_to_background_db, squared_envelope_spectrum
-
-#: Columns :class:`EnvelopeFeatures` reads from a corpus row.
-REQUIRED_COLUMNS = ("signal", "fs_hz", "rpm", "n_balls", "ball_diameter_mm", "pitch_diameter_mm",
-                    "contact_angle_deg")
-
-
 
 # --------------------------------------------------------------------------------------------------------------
 # Features
 # --------------------------------------------------------------------------------------------------------------
-
-@functools.lru_cache(maxsize=64)
-def _fault_orders(n_balls: int, ball_diameter_mm: float, pitch_diameter_mm: float, contact_angle_deg: float):
-    # orders are ratios, independent of speed: 1000 rpm is any valid speed
-    b = Bearing(n_balls=n_balls, ball_diameter_mm=ball_diameter_mm, pitch_diameter_mm=pitch_diameter_mm,
-                contact_angle_deg=contact_angle_deg)
-    return b.fault_frequencies(1000.0).orders()
-
 
 def _targets(orders: dict, n_harmonics: int):
     """(name, carrier order, sideband spacing [orders] or None) for each line feature."""
@@ -169,7 +151,7 @@ class EnvelopeFeatures(TransformerMixin, BaseEstimator):
 
     def fit(self, X, y=None):
         """Check the columns and record the feature names; the features need no training. Returns self."""
-        _check_frame(X)
+        check_rows(X, ROW_COLUMNS, type(self).__name__)
         self.feature_names_out_ = self.get_feature_names_out()
         self.n_features_out_ = self.feature_names_out_.size
         return self
@@ -177,7 +159,7 @@ class EnvelopeFeatures(TransformerMixin, BaseEstimator):
     def transform(self, X) -> np.ndarray:
         """Features [rows, features] of the rows of ``X`` (a DataFrame in the shard schema)."""
         check_is_fitted(self, "feature_names_out_")
-        _check_frame(X)
+        check_rows(X, ROW_COLUMNS, type(self).__name__)
         rows = [envelope_row_features(r.signal, r.fs_hz, r.rpm, _row_orders(r), self.band_hz, self.n_levels,
                                       self.n_harmonics, self.tolerance, self.background)
                 for r in tqdm(X.itertuples(index=False), total=len(X), desc="envelope features", unit="window",
@@ -208,7 +190,7 @@ def bpfo_score(X, band_hz=None, n_levels: int = 6, tolerance: float = 0.02, back
     numpy.ndarray
         ``bpfo_h1_db`` of each row [dB]; larger means a clearer outer-race line.
     """
-    _check_frame(X)
+    check_rows(X, ROW_COLUMNS, "bpfo_score")
     out = []
     for r in X.itertuples(index=False):
         x = _as_signal(r.signal)
@@ -266,10 +248,7 @@ class EnvelopeClassifier(ClassifierMixin, BaseEstimator):
 
     def _checked(self, X) -> Pipeline:
         # the line ratios are normalised by each row's own geometry, so any bearing is fair game
-        check_is_fitted(self, "pipeline_")
-        _check_frame(X)
-        check_domain(self.domain_, X, type(self).__name__, bearings=False)
-        return self.pipeline_
+        return _checked(self, X, bearings=False)
 
 
 class EnvelopeRegressor(RegressorMixin, BaseEstimator):
@@ -362,10 +341,7 @@ class EnvelopeRegressor(RegressorMixin, BaseEstimator):
 
     def _checked(self, X) -> Pipeline:
         # lengths are learnt relative to the training bearings' balls: another geometry would be extrapolation
-        check_is_fitted(self, "pipeline_")
-        _check_frame(X)
-        check_domain(self.domain_, X, type(self).__name__, bearings=True)
-        return self.pipeline_
+        return _checked(self, X, bearings=True)
 
     def predict_interval(self, X, alpha=None) -> np.ndarray:
         """Prediction interval [mm], shape [rows, 2], of coverage 1 - alpha (see Notes).
@@ -393,14 +369,13 @@ def _conformal_quantile(abs_residual: np.ndarray, alpha: float) -> float:
 # Checks
 # --------------------------------------------------------------------------------------------------------------
 
-def _check_frame(X) -> None:
-    if not isinstance(X, pd.DataFrame):
-        raise TypeError(f"X must be a pandas DataFrame of corpus rows; got {type(X).__name__}")
-    missing = [c for c in REQUIRED_COLUMNS if c not in X.columns]
-    if missing:
-        raise ValueError(f"X lacks the columns {missing}; it needs {list(REQUIRED_COLUMNS)}")
+def _checked(est, X, bearings: bool) -> Pipeline:
+    """The fitted pipeline of ``est``, once ``X`` holds the columns and lies in the training domain."""
+    check_is_fitted(est, "pipeline_")
+    check_rows(X, ROW_COLUMNS, type(est).__name__)
+    check_domain(est.domain_, X, type(est).__name__, bearings=bearings)
+    return est.pipeline_
 
 
 def _row_orders(r) -> dict:
-    return _fault_orders(int(r.n_balls), float(r.ball_diameter_mm), float(r.pitch_diameter_mm),
-                         float(r.contact_angle_deg))
+    return row_bearing(r).fault_frequencies(1000.0).orders()  # orders are ratios: any speed gives them

@@ -143,20 +143,27 @@ def _write_estimator(estimator, folder: Path) -> list[str]:
     import skops.io as sio
 
     sio.dump(estimator, folder / "estimator.skops")
-    untrusted = [t for t in sio.get_untrusted_types(file=folder / "estimator.skops") if t not in TRUSTED_TYPES]
+    _, untrusted = _asked_types(folder / "estimator.skops")
     if untrusted:  # refuse now what load would refuse later
         raise ModelFileError(f"{name} holds types load() would not trust: {untrusted}")
     return ["estimator.skops"]
 
 
-def _load_skops(path: Path):
+def _asked_types(path: Path) -> tuple[list[str], list[str]]:
+    """The types a skops file asks for beyond skops' defaults, and those of them spallsim does not trust."""
     import skops.io as sio
 
     try:
         asked = sio.get_untrusted_types(file=path)
     except Exception as err:  # skops raises several types for a corrupt archive
         raise ModelFileError(f"{path} is not a readable skops file: {err}") from None
-    untrusted = [t for t in asked if t not in TRUSTED_TYPES]
+    return asked, [t for t in asked if t not in TRUSTED_TYPES]
+
+
+def _load_skops(path: Path):
+    import skops.io as sio
+
+    asked, untrusted = _asked_types(path)
     if untrusted:
         raise ModelFileError(f"{path} asks for types spallsim does not trust: {untrusted}; refusing to load it")
     return sio.load(path, trusted=list(asked))

@@ -9,7 +9,7 @@ import pandas as pd
 from sklearn.base import BaseEstimator, RegressorMixin
 
 from spallsim._validate import check_choice, check_positive, check_range
-from spallsim.gen import Bearing
+from spallsim.models.domain import ROW_COLUMNS, check_rows, row_bearing
 from spallsim.models.timing import PassTiming, corrected_length_mm, detect_pass_timing, eq17_length_mm
 
 # --------------------------------------------------------------------------------------------------------------
@@ -17,7 +17,7 @@ from spallsim.models.timing import PassTiming, corrected_length_mm, detect_pass_
 # --------------------------------------------------------------------------------------------------------------
 
 #: Columns the estimator reads from a corpus row; ``load_n`` and ``defect_depth_mm`` are used where present.
-REQUIRED_COLUMNS = ("signal", "fs_hz", "rpm", "n_balls", "ball_diameter_mm", "pitch_diameter_mm", "contact_angle_deg")
+REQUIRED_COLUMNS = ROW_COLUMNS
 CORRECTIONS = ("none", "engine")
 
 
@@ -78,18 +78,18 @@ class TimingRuleEstimator(RegressorMixin, BaseEstimator):
         check_positive("default_load_n", self.default_load_n)
         check_positive("default_depth_mm", self.default_depth_mm)
         if X is not None:
-            _check_rows(X)
+            check_rows(X, REQUIRED_COLUMNS, "TimingRuleEstimator")
         self.is_fitted_ = True
         return self
 
     def detect(self, X) -> list[PassTiming]:
         """:func:`detect_pass_timing` of every row (times [s] from the window's start)."""
-        _check_rows(X)
+        check_rows(X, REQUIRED_COLUMNS, "TimingRuleEstimator")
         return [self._detect(r) for r in X.itertuples(index=False)]
 
     def transform(self, X):
         """Per row: ``pass_rate_hz``, ``n_passes``, ``t_i_s``, ``impact_snr``, ``coherence``, ``rpm_effective``."""
-        _check_rows(X)
+        check_rows(X, REQUIRED_COLUMNS, "TimingRuleEstimator")
         rows = []
         for r in X.itertuples(index=False):
             p = self._detect(r)
@@ -112,12 +112,12 @@ class TimingRuleEstimator(RegressorMixin, BaseEstimator):
         return out
 
     def _detect(self, r) -> PassTiming:
-        bpfo = _row_bearing(r).fault_frequencies(float(r.rpm)).bpfo_hz
+        bpfo = row_bearing(r).fault_frequencies(float(r.rpm)).bpfo_hz
         return detect_pass_timing(r.signal, float(r.fs_hz), bpfo, self.lf_band_hz, self.hf_band_hz, self.max_slip,
                                   int(self.min_passes), self.impact_snr, self.min_coherence, int(self.upsample))
 
     def _length(self, r, t_i_s: float, rpm: float) -> float:
-        b = _row_bearing(r)
+        b = row_bearing(r)
         if self.correction == "none":
             return float(eq17_length_mm(t_i_s, rpm, b.pitch_diameter_mm, b.ball_diameter_mm, 1.0))
         load = _finite_or(getattr(r, "load_n", math.nan), self.default_load_n)
@@ -125,24 +125,9 @@ class TimingRuleEstimator(RegressorMixin, BaseEstimator):
         return corrected_length_mm(t_i_s, rpm, load, depth, b, basis="signal")
 
 
-def _check_rows(X) -> None:
-
-    if not isinstance(X, pd.DataFrame):
-        raise TypeError(f"X must be a pandas DataFrame of corpus rows; got {type(X).__name__}")
-    missing = [c for c in REQUIRED_COLUMNS if c not in X.columns]
-    if missing:
-        raise ValueError(f"X lacks the column{'s' * (len(missing) > 1)} {', '.join(missing)}; "
-                         f"TimingRuleEstimator needs {', '.join(REQUIRED_COLUMNS)}")
-
-
-def _row_bearing(r) -> Bearing:
-    return Bearing(n_balls=int(r.n_balls), ball_diameter_mm=float(r.ball_diameter_mm),
-                   pitch_diameter_mm=float(r.pitch_diameter_mm), contact_angle_deg=float(r.contact_angle_deg))
-
-
 def _effective_rpm(r, pass_rate_hz: float) -> float:
     """The shaft speed the measured pass rate implies: rpm x measured / kinematic BPFO [rev/min]."""
-    return float(r.rpm) * pass_rate_hz / _row_bearing(r).fault_frequencies(float(r.rpm)).bpfo_hz
+    return float(r.rpm) * pass_rate_hz / row_bearing(r).fault_frequencies(float(r.rpm)).bpfo_hz
 
 
 def _finite_or(value, default: float) -> float:
