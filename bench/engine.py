@@ -51,27 +51,28 @@ def solve_ivp_acceleration(case: Case, duration_s: float):
     and the simulated span [s] (window plus the engine's own settling and filter lead-in).
     """
     nb = case.bearing.n_balls
-    p, ang, ball0, n_slot = sim._case_columns(case)
-    # the right-hand side works on LANES lanes: give it LANES copies of the case and read lane 0
-    P, ANG = np.repeat(p[:, None], eq.LANES, 1), np.repeat(ang[:, None], eq.LANES, 1)
-    CA, SA = np.cos(ANG), np.sin(ANG)
     m = max(2, int(np.ceil(sim.INTERNAL_RATE_HZ / FS)))
     grid_dt = 1.0 / (m * FS)
     n_lead = max(64, int(np.ceil(1e-3 * FS)))
+    n_out = int(round(duration_s * FS))
+    # the right-hand side works on LANES lanes: give it LANES copies of the case and read lane 0
+    ki = sim._KernelInputs.of([case] * eq.LANES, (n_out + n_lead) / FS)
+    P = ki.P
+    p = P[:, 0]
     n_pre = int(np.ceil(sim._pre_roll_s(P, n_lead / FS)[0] * FS))
-    k0, n_out = -n_pre * m, int(round(duration_s * FS))
-    Y0 = sim._static_start(P, CA, SA, ANG, np.full(eq.LANES, ball0 + p[eq.OMEGA] * k0 * grid_dt), n_slot)
-    slot = np.zeros((n_slot, eq.LANES), dtype=np.int64)
-    diag = np.empty((n_slot, eq.N_DIAG, eq.LANES))
+    k0 = -n_pre * m
+    Y0 = ki.start_state(np.full(eq.LANES, k0), grid_dt)
+    slot = np.zeros((ki.n_slot, 3, eq.LANES), dtype=np.int64)
+    diag = np.empty((ki.n_slot, eq.N_DIAG, eq.LANES))
+    W = np.empty((eq.N_W, nb, eq.LANES))
     dY = np.empty_like(Y0)
     Y = Y0.copy()
 
     def f(_t, y):
         # the kernel's lane count is fixed: lanes 1.. hold copies and cost ~0.5 us of each call's ~10 us
-        Y[:, 0] = y
-        ig.choose_slots(Y[:, :1], P[:, :1], ANG[:, :1], slot[:, :1])
-        slot[:, 1:] = slot[:, :1]
-        eq.rhs(Y, P, CA, SA, slot, dY, diag)
+        Y[:] = y[:, None]
+        ig.choose_slots(Y, *ki.kernel()[:3], ki.GE, ki.GV, slot)
+        eq.rhs(Y, *ki.kernel(), slot, dY, diag, W)
         return dY[:, 0].copy()
 
     t_grid = np.arange(k0, (n_out + n_lead) * m + 1) * grid_dt

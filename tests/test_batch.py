@@ -43,7 +43,8 @@ def test_output_length_rate_and_events_inside_window():
     assert len(r.t) == len(r.acceleration) == round(0.05 * 51200)
     assert r.t[1] == pytest.approx(1 / 51200)
     assert ((r.events["t_exit"].fillna(np.inf) >= 0) & (r.events["t_entry"].fillna(-np.inf) < 0.05)).all()
-    assert list(r.events.columns) == ["ball", "t_entry", "t_liftoff", "t_bottom", "t_exit_impact", "t_exit"]
+    assert list(r.events.columns) == ["ball", "defect", "race", "t_entry", "t_liftoff", "t_bottom", "t_exit_impact",
+                                      "t_exit"]
 
 
 B = Bearing.from_catalog("6205")

@@ -9,6 +9,7 @@ import pytest
 from sklearn.base import clone
 
 from spallsim.gen import Bearing, Case, Operating, OuterRaceDefect, SensorParams, measure, simulate_batch
+from spallsim.gen.simulation import EVENT_COLUMNS
 from spallsim.models import timing, timing_rule
 from spallsim.models.timing_study import engine_boundary_mm, error_table, estimates, regime, sweep_rows
 
@@ -22,7 +23,7 @@ def rows(lengths, rpm, load_n, duration_s=0.5, snr_db=30.0, slip=0.01):
 
 
 def _passes(row) -> pd.DataFrame:
-    return pd.DataFrame(row["events"]).astype(float).dropna(subset=["t_entry", "t_exit"])
+    return pd.DataFrame(row["events"])[EVENT_COLUMNS].astype(float).dropna(subset=["t_entry", "t_exit"])
 
 
 @functools.cache

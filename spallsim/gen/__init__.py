@@ -3,13 +3,24 @@ chain and corpus generation."""
 
 from spallsim.gen.bearing import CATALOG, Bearing, FaultFrequencies
 from spallsim.gen.corpus import generate, regenerate
-from spallsim.gen.parameters import Dynamics, Operating, OuterRaceDefect
+from spallsim.gen.parameters import (
+    RECTANGULAR,
+    BallDefect,
+    Dynamics,
+    InnerRaceDefect,
+    Operating,
+    OuterRaceDefect,
+    SpeedProfile,
+    rounded_profile,
+    sloped_profile,
+)
 from spallsim.gen.sensor import SensorParams, measure
 from spallsim.gen.simulation import Case, SimulationResult, simulate, simulate_batch
 from spallsim.gen.spec import CorpusSpec, load_preset, load_spec
 
 __all__ = [
-    "CATALOG", "Bearing", "Case", "CorpusSpec", "Dynamics", "FaultFrequencies", "Operating", "OuterRaceDefect",
-    "SensorParams", "SimulationResult", "generate", "load_preset", "load_spec", "measure", "regenerate", "simulate",
-    "simulate_batch",
+    "CATALOG", "RECTANGULAR", "BallDefect", "Bearing", "Case", "CorpusSpec", "Dynamics", "FaultFrequencies",
+    "InnerRaceDefect", "Operating", "OuterRaceDefect", "SensorParams", "SimulationResult", "SpeedProfile", "generate",
+    "load_preset", "load_spec", "measure", "regenerate", "rounded_profile", "simulate", "simulate_batch",
+    "sloped_profile",
 ]

@@ -1,4 +1,5 @@
-"""Equations of motion of the bearing model (MODEL.md, corrected paper eqs. 1, 4-10, 16).
+"""Equations of motion of the bearing model (MODEL.md, corrected paper eqs. 1, 4-10, 16), with defects
+of any profile on the outer race, the inner race and the balls.
 
 Everything here works on a *group* of independent bearings ("lanes") at once: arrays are laid out
 ``[row, lane]`` so that the innermost loops run over lanes, with no branches, and compile to SIMD
@@ -15,10 +16,25 @@ State rows for a bearing with ``nb`` balls (``nv = 3 + nb`` positions):
 ``nv .. 2 nv``        the velocities of the above [m/s]
 ``2 nv, 2 nv + 1``    cage phasor (cos, sin) of the cage angle; integrated as
                       c' = -omega_c s, s' = omega_c c so that no stage needs trigonometry
+``2 nv + 2``          time tau [s] (tau' = 1), so that the right-hand side can read the speed profile
+``2 nv + 3``          speed phase Phi [s], Phi' = omega(tau) / omega_nominal: every angle that turns
+                      with the speed (cage, shaft, ball spin) is its nominal rate times Phi
 ====================  ==============================================================
+
+Defect geometry (``GE``, ``GV``). A defect is a polyline in the frame of the body it is cut into (the
+outer race, the inner race, a ball): vertices at (angle, radius) about the body's centre; between two
+vertices of equal radius the surface is an arc about that centre, otherwise a straight chord. The
+smooth partner is a circle: the ball (radius r_b) for a race defect, a race (r_o, concave; r_i,
+convex) for a ball defect. Contacts sit at the local extrema of the distance between the circle's
+centre and the polyline: a face touches where the centre projects onto its interior, a vertex where
+both neighbouring faces' extrema clamp to it (sphere-against-polygon contact). A rectangular profile
+gives the paper's defect exactly: the bottom arc r_o + Delta under the ball centre (eq. 4) and the
+two rim corners as disc-against-point contacts.
 """
 
 from __future__ import annotations
+
+import math
 
 import numba as nb
 import numpy as np
@@ -32,21 +48,43 @@ JIT = dict(fastmath=True, error_model="numpy", cache=True, nogil=True)
 
 # Parameter rows of P[row, lane] (SI). Masses are stored inverted: the right-hand side multiplies.
 IM_IN, K_S, C_S, IM_R, K_R, C_R, IM_B, C_ROL = 0, 1, 2, 3, 4, 5, 6, 7
-K_IN, K_OUT, K_EDGE, R_B, R_I, R_O, RHO_NOM, LOAD, GRAV, OMEGA = 8, 9, 10, 11, 12, 13, 14, 15, 16, 17
-DEPTH, EN_C, EN_S, EX_C, EX_S, RIP_S, RIP_C = 18, 19, 20, 21, 22, 23, 24
-N_PAR = 25
+K_IN, K_OUT, R_B, R_I, R_O, RHO_NOM, LOAD_Y, GRAV, OMEGA = 8, 9, 10, 11, 12, 13, 14, 15, 16
+DEPTH, RIP_S, RIP_C, LOAD_X, SPD_INV_DT = 17, 18, 19, 20, 21
+N_PAR = 22
+N_EXTRA = 4  # state rows after the velocities: cage phasor, tau, Phi
 
-# Contact diagnostics per defect-slot ball, diag[slot, row, lane]: signed deflections [m] (inner race,
-# surface under the centre: raceway or defect bottom, entry corner, exit corner), OUTSIDE for a ball
-# outside the span, and the two cross products whose signs say whether its centre is inside.
-D_IN, D_SURF, D_EN, D_EX, X_EN, X_EX = 0, 1, 2, 3, 4, 5
-N_DIAG = 6
-OUTSIDE = -1.0  # deflection reported for a contact that cannot exist (ball outside the defect)
+# Defect entries GE[entry, field, lane]. A ball defect is two entries, one per race it strikes.
+KIND_NONE, KIND_OUTER, KIND_INNER, KIND_BALL_OUT, KIND_BALL_IN = 0, 1, 2, 3, 4
+# GE_SLOT0 and GE_NSLOT: the entry's slots (see spallsim.gen.integrate.choose_slots).
+# GE_E0C .. GE_E1S: directions of the first and last vertex in the body frame (for the fixed outer
+# race: in space), for a quick test of whether a contact direction lies inside the span.
+GE_KIND, GE_BALL, GE_C0, GE_S0, GE_PHI0, GE_RATE, GE_SIGN, GE_NV, GE_K, GE_RQ, GE_DEFECT, GE_SLOT0, GE_NSLOT = range(13)
+GE_E0C, GE_E0S, GE_E1C, GE_E1S = 13, 14, 15, 16
+N_GE = 17
+# Vertices GV[entry, vertex, field, lane]: direction (cos, sin) and radius in the body frame, the
+# vertex's role, and whether the face to the next vertex is an arc, and that face's role.
+V_C, V_S, V_R, V_ROLE, F_ARC, F_ROLE = range(6)
+N_GV = 6
+ROLE_ENTRY, ROLE_BOTTOM, ROLE_EXIT = 0, 1, 2
+
+# Contact diagnostics per slot, diag[slot, row, lane]: the two cross products whose signs say whether
+# the contact direction is inside the defect's span; the largest signed deflection [m] among the
+# entry-side, bottom and exit-side features and among all contacts of the ball; the Hertz force sums
+# [N] of the three roles.
+X_EN, X_EX, D_EN, D_BOT, D_EX, D_ANY, Q_EN, Q_BOT, Q_EX = range(9)
+N_DIAG = 9
+OUTSIDE = -1.0  # deflection reported for a contact that cannot exist (outside the defect)
+
+# Work rows W[row, ball, lane] the defect pass leaves for the ball loop: raceway contacts kept (1) or
+# replaced by the defect's (0), extra radial force on the ball [N], whether it touches a defect;
+# W[OM_ROW, 0 / 1, lane] hold the cage speed [rad/s] and Phi'.
+W_MIN, W_MOUT, W_FR, W_TOUCH, W_OM = 0, 1, 2, 3, 4
+N_W = 5
 
 
 def n_states(n_balls: int) -> int:
-    """Number of state rows, 2 (3 + N_b) + 2."""
-    return 2 * (3 + n_balls) + 2
+    """Number of state rows, 2 (3 + N_b) + 4."""
+    return 2 * (3 + n_balls) + N_EXTRA
 
 
 @nb.njit(inline="always", fastmath=FASTMATH)
@@ -57,40 +95,234 @@ def hertz(k, d):
 
 
 @nb.njit(inline="always", fastmath=FASTMATH)
-def cage_speed(Y, P, l):
-    """Cage angular speed [rad/s]: omega_c (1 + a sin(theta + phi)), a speed ripple locked to the cage angle.
+def speed_factor(Y, P, SPD, l):
+    """Phi' = omega(tau) / omega_nominal (1 + a sin(theta + phi)): the speed profile, interpolated
+    linearly in its uniform table SPD[:, l], times the ripple locked to the cage angle theta.
 
     RIP_S = a cos(phi) and RIP_C = a sin(phi) multiply the cage phasor (cos theta, sin theta), so the
-    ripple needs no state of its own and the ball angles integrate the actual speed.
+    ripple needs no state of its own.
     """
-    ic = Y.shape[0] - 2
-    return P[OMEGA, l] * (1.0 + P[RIP_S, l] * Y[ic + 1, l] + P[RIP_C, l] * Y[ic, l])
+    ic = Y.shape[0] - N_EXTRA
+    x = max(Y[ic + 2, l], 0.0) * P[SPD_INV_DT, l]
+    i = min(int(x), SPD.shape[0] - 2)
+    frac = min(x - i, 1.0)
+    f = SPD[i, l] + (SPD[i + 1, l] - SPD[i, l]) * frac
+    return f * (1.0 + P[RIP_S, l] * Y[ic + 1, l] + P[RIP_C, l] * Y[ic, l])
+
+
+@nb.njit(inline="always", fastmath=FASTMATH)
+def ball_direction(Y, CA, SA, j, l):
+    """Unit vector (c, s) from the bearing centre to ball j: the cage phasor turned by its angle."""
+    ic = Y.shape[0] - N_EXTRA
+    c0 = Y[ic, l]
+    s0 = Y[ic + 1, l]
+    return c0 * CA[j, l] - s0 * SA[j, l], s0 * CA[j, l] + c0 * SA[j, l]
 
 
 @nb.njit(inline="always", fastmath=FASTMATH)
 def ball_contact(Y, P, CA, SA, j, l):
     """Ball j of lane l: direction (c, s), centre radius rho, offset (dx, dy) and inverse distance
-    from the inner-race centre, inner deflection (eq. 1, 6), surface deflection, and whether its
-    centre is inside the defect."""
-    ic = Y.shape[0] - 2
-    c0 = Y[ic, l]
-    s0 = Y[ic + 1, l]
-    c = c0 * CA[j, l] - s0 * SA[j, l]
-    s = s0 * CA[j, l] + c0 * SA[j, l]
+    from the inner-race centre, and the inner-raceway deflection (eqs. 1, 6)."""
+    c, s = ball_direction(Y, CA, SA, j, l)
     rho = P[RHO_NOM, l] + Y[3 + j, l]
     dx = rho * c - Y[0, l]
     dy = rho * s - Y[1, l]
     d2 = dx * dx + dy * dy
     inv_dist = 1.0 / np.sqrt(d2)
-    dist = d2 * inv_dist
-    d_in = P[R_I, l] + P[R_B, l] - dist
-    inside = (P[EN_C, l] * s - P[EN_S, l] * c > 0.0) & (c * P[EX_S, l] - s * P[EX_C, l] > 0.0)
-    d_out = Y[3 + j, l] - P[DEPTH, l] if inside else Y[3 + j, l]
-    return c, s, rho, dx, dy, inv_dist, d_in, d_out, inside
+    d_in = P[R_I, l] + P[R_B, l] - d2 * inv_dist
+    return c, s, rho, dx, dy, inv_dist, d_in
+
+
+@nb.njit(inline="always", fastmath=FASTMATH)
+def body_frame(kind, c0, s0, phi0, rate, phase, c, s):
+    """Rotation (cos, sin) of a defect's body frame: fixed (outer race: (c0, s0)), turned by
+    phi0 + rate Phi (inner race, with the shaft), or that about the ball's own direction (c, s) (a
+    ball, with its spin).
+
+    Scalars only, as every helper of the defect pass: numba keeps reference counts on the array
+    arguments of inlined functions, and inside the pass's loops those atomic updates cost more than
+    the geometry (measured: half the run time).
+    """
+    if kind == KIND_OUTER:
+        return c0, s0
+    ang = phi0 + rate * phase
+    ca = math.cos(ang)
+    sa = math.sin(ang)
+    if kind == KIND_INNER:
+        return ca, sa
+    return c * ca - s * sa, s * ca + c * sa
+
+
+@nb.njit(inline="always", fastmath=FASTMATH)
+def _vertex(bc, bs, r, ox, oy, cr, sr):
+    """A vertex at direction (bc, bs) and radius r in a body frame turned by (cr, sr) about (ox, oy):
+    its position in space and its direction from the body centre."""
+    vc = cr * bc - sr * bs
+    vs = sr * bc + cr * bs
+    return ox + r * vc, oy + r * vs, vc, vs
 
 
 @nb.njit(**JIT)
-def rhs(Y, P, CA, SA, slot, dY, diag):
+def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
+    """Contacts of every active slot's ball with its defect entry (see
+    :func:`spallsim.gen.integrate.choose_slots`): forces into W and the inner race's rows of dY,
+    diagnostics into diag.
+
+    A function of its own, called once per right-hand side (inlined into it, its scalar code slowed
+    the vectorised ball loop down 2x), and written out in one body (see :func:`body_frame`).
+    """
+    nv = (Y.shape[0] - N_EXTRA) // 2
+    ic = 2 * nv
+    for k in range(slot.shape[0]):
+        for l in range(LANES):
+            if not slot[k, 2, l]:
+                continue
+            j = slot[k, 0, l]
+            e = slot[k, 1, l]
+            kind = GE[e, GE_KIND, l]
+            sign = GE[e, GE_SIGN, l]
+            c0 = Y[ic, l]
+            s0 = Y[ic + 1, l]
+            c = c0 * CA[j, l] - s0 * SA[j, l]
+            s = s0 * CA[j, l] + c0 * SA[j, l]
+            rho = P[RHO_NOM, l] + Y[3 + j, l]
+            bx = rho * c
+            by = rho * s
+            xi = Y[0, l]
+            yi = Y[1, l]
+            dx = bx - xi
+            dy = by - yi
+            d2 = dx * dx + dy * dy
+            inv_dist = 1.0 / np.sqrt(d2)
+            d_in = P[R_I, l] + P[R_B, l] - d2 * inv_dist
+            cr, sr = body_frame(kind, GE[e, GE_C0, l], GE[e, GE_S0, l], GE[e, GE_PHI0, l], GE[e, GE_RATE, l],
+                                Y[ic + 3, l], c, s)
+            type_b = kind == KIND_BALL_OUT  # the partner is concave (outer race): contacts at distance maxima
+            if kind == KIND_OUTER:
+                ox, oy, qx, qy, ux, uy = 0.0, 0.0, bx, by, c, s
+            elif kind == KIND_INNER:
+                ox, oy, qx, qy, ux, uy = xi, yi, bx, by, dx * inv_dist, dy * inv_dist
+            elif kind == KIND_BALL_OUT:
+                ox, oy, qx, qy, ux, uy = bx, by, 0.0, 0.0, c, s
+            else:
+                ox, oy, qx, qy, ux, uy = bx, by, xi, yi, -dx * inv_dist, -dy * inv_dist
+            n_v = int(GE[e, GE_NV, l])
+            px, py, pc, ps = _vertex(GV[e, 0, V_C, l], GV[e, 0, V_S, l], GV[e, 0, V_R, l], ox, oy, cr, sr)
+            last = n_v - 1
+            _, _, lc, ls = _vertex(GV[e, last, V_C, l], GV[e, last, V_S, l], GV[e, last, V_R, l], ox, oy, cr, sr)
+            x_en = sign * (pc * uy - ps * ux)
+            x_ex = sign * (ux * ls - uy * lc)
+            diag[k, X_EN, l] = x_en
+            diag[k, X_EX, l] = x_ex
+            if not ((x_en > 0.0) & (x_ex > 0.0)):
+                for r in range(D_EN, N_DIAG):
+                    diag[k, r, l] = OUTSIDE if r < Q_EN else 0.0
+                continue
+            if (kind == KIND_OUTER) | (kind == KIND_BALL_OUT):
+                W[W_MOUT, j, l] = 0.0
+                d_any = d_in  # the raceway contact this defect leaves in place
+            else:
+                W[W_MIN, j, l] = 0.0
+                d_any = Y[3 + j, l]
+            rq = GE[e, GE_RQ, l]
+            kh = GE[e, GE_K, l]
+            best0, best1, best2 = OUTSIDE, OUTSIDE, OUTSIDE
+            q0, q1, q2 = 0.0, 0.0, 0.0
+            fr = 0.0
+            fix = 0.0
+            fiy = 0.0
+            end_prev = True  # the raceway before the first vertex clamps to it: the direction is inside the span
+            nx, ny, nc, ns = px, py, pc, ps
+            for v in range(n_v):
+                # face v -> v + 1: does its distance extremum clamp to its start or end, or lie inside it?
+                cx = 0.0
+                cy = 0.0
+                inner_face = False
+                at_start = True  # past the last vertex: the raceway after it clamps to its start
+                at_end = False
+                if v < last:
+                    nx, ny, nc, ns = _vertex(GV[e, v + 1, V_C, l], GV[e, v + 1, V_S, l], GV[e, v + 1, V_R, l],
+                                             ox, oy, cr, sr)
+                    if GV[e, v, F_ARC, l] > 0.0:
+                        after_start = sign * (pc * uy - ps * ux) > 0.0
+                        before_end = sign * (ux * ns - uy * nc) > 0.0
+                        at_start = not after_start
+                        at_end = not before_end
+                        inner_face = after_start & before_end
+                        cx = ox + GV[e, v, V_R, l] * ux
+                        cy = oy + GV[e, v, V_R, l] * uy
+                    else:
+                        ex = nx - px
+                        ey = ny - py
+                        if type_b:
+                            at_start = (px - qx) ** 2 + (py - qy) ** 2 >= (nx - qx) ** 2 + (ny - qy) ** 2
+                            at_end = not at_start
+                        else:
+                            t = ((qx - px) * ex + (qy - py) * ey) / (ex * ex + ey * ey)
+                            at_start = t <= 0.0
+                            at_end = t >= 1.0
+                            inner_face = (t > 0.0) & (t < 1.0)
+                            cx = px + t * ex
+                            cy = py + t * ey
+                for part in range(2):  # the vertex v, then the face's interior
+                    if part == 0:
+                        if not (end_prev & at_start):
+                            continue
+                        wx = qx - px
+                        wy = qy - py
+                        role = GV[e, v, V_ROLE, l]
+                    else:
+                        if not inner_face:
+                            continue
+                        wx = qx - cx
+                        wy = qy - cy
+                        role = GV[e, v, F_ROLE, l]
+                    dist = np.sqrt(wx * wx + wy * wy)
+                    pen = dist - rq if type_b else rq - dist
+                    if role == ROLE_ENTRY:
+                        best0 = max(best0, pen)
+                    elif role == ROLE_BOTTOM:
+                        best1 = max(best1, pen)
+                    else:
+                        best2 = max(best2, pen)
+                    if pen > 0.0:
+                        q = kh * pen * np.sqrt(pen)
+                        if role == ROLE_ENTRY:
+                            q0 += q
+                        elif role == ROLE_BOTTOM:
+                            q1 += q
+                        else:
+                            q2 += q
+                        # (wx, wy) / dist points from the contact to the partner's centre: the force on
+                        # the query body (ball on a race defect, inner race on a ball defect's inner
+                        # contact) and, for a concave partner, the force on the ball
+                        fx = q * wx / dist
+                        fy = q * wy / dist
+                        if kind == KIND_BALL_IN:
+                            fx = -fx
+                            fy = -fy
+                        fr += fx * c + fy * s
+                        if (kind == KIND_INNER) | (kind == KIND_BALL_IN):
+                            fix -= fx
+                            fiy -= fy
+                end_prev = at_end
+                px, py, pc, ps = nx, ny, nc, ns
+            W[W_FR, j, l] += fr
+            if (q0 > 0.0) | (q1 > 0.0) | (q2 > 0.0):
+                W[W_TOUCH, j, l] = 1.0
+            dY[nv, l] += fix
+            dY[nv + 1, l] += fiy
+            diag[k, D_EN, l] = best0
+            diag[k, D_BOT, l] = best1
+            diag[k, D_EX, l] = best2
+            diag[k, D_ANY, l] = max(max(best0, best1), max(best2, d_any))
+            diag[k, Q_EN, l] = q0
+            diag[k, Q_BOT, l] = q1
+            diag[k, Q_EX, l] = q2
+
+
+@nb.njit(**JIT)
+def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
     """Time derivative dY of the state Y of a group of bearings (MODEL.md, corrected eqs.).
 
     Parameters
@@ -101,87 +333,72 @@ def rhs(Y, P, CA, SA, slot, dY, diag):
         Parameters, rows as the module constants.
     CA, SA : ndarray, shape (nb, L)
         cos and sin of each ball's angle ahead of the cage reference, 2 pi j / N_b plus any offset.
-    slot : ndarray of int64, shape (n_slot, L)
-        Balls that may lie inside the defect's span during this step; only they get edge contacts.
+    SPD : ndarray, shape (n_knots >= 2, L)
+        Speed profile omega / omega_nominal on a uniform time grid from tau = 0, spacing
+        1 / P[SPD_INV_DT] (constant beyond its ends).
+    GE, GV : ndarray
+        Defect entries and their vertices (module docstring).
+    slot : ndarray of int64, shape (n_slot, 3, L)
+        (ball, entry, active): the pairs that may touch a defect during this step are active.
     dY : ndarray, shape (n_states, L)
         Output: derivative.
     diag : ndarray, shape (n_slot, N_DIAG, L)
-        Output: contact diagnostics of the slot balls (for event detection and traces).
+        Output: contact diagnostics of the active slots (for event detection and traces).
+    W : ndarray, shape (N_W, nb, L)
+        Work space; on return W_MIN / W_MOUT say which raceway contacts a defect replaced.
 
     Notes
     -----
     Inner race (eqs. 8, 9 corrected), resonator (eq. 10), ball j (eq. 16 corrected)::
 
-        m_in x''  = sum_j F_in,j,x - c_s x' - k_s x
-        m_in y''  = sum_j F_in,j,y - c_s y' - k_s y - m_in g - W + k_r z + c_r z'
+        m_in x''  = sum_j F_in,j,x - c_s x' - k_s x + W_x
+        m_in y''  = sum_j F_in,j,y - c_s y' - k_s y - m_in g + W_y + k_r z + c_r z'
         m_r  y_r'' = -k_r z - c_r z'
         m_b rho'' = m_b rho omega_c^2 - m_b g sin(phi) + R_in - R_out - [c_rol]_* rho'
 
-    The inner contact uses the exact distance X_j (eq. 1); the outer race contributes the surface
-    contact under the ball centre (raceway, or the defect bottom at r_o + Delta when the centre is
-    inside the span, eq. 4) and, for a centre inside the span, the two rim corners as exact
-    disc-against-point contacts (replacing eqs. 5 and 7).
+    The inner contact uses the exact distance X_j (eq. 1), the outer raceway the radial deflection;
+    where a defect lies under a contact, the defect's contacts (module docstring) replace it. The
+    damping [c_rol]_* acts while the ball touches anything.
     """
-    nv = (Y.shape[0] - 2) // 2
+    nv = (Y.shape[0] - N_EXTRA) // 2
     nball = nv - 3
     ic = 2 * nv
-    # Ball forces on the inner race accumulate straight into its acceleration rows; fewer memory
-    # streams in the loop let LLVM prove it safe to vectorise over lanes.
     for l in range(LANES):
+        f = speed_factor(Y, P, SPD, l)
+        W[W_OM, 0, l] = P[OMEGA, l] * f
+        W[W_OM, 1, l] = f
+        # ball forces on the inner race accumulate straight into its acceleration rows; fewer memory
+        # streams in the loop let LLVM prove it safe to vectorise over lanes
         dY[nv, l] = 0.0
         dY[nv + 1, l] = 0.0
     for j in range(nball):
         for l in range(LANES):
-            c, s, rho, dx, dy, inv_dist, d_in, d_out, inside = ball_contact(Y, P, CA, SA, j, l)
-            q_in = hertz(P[K_IN, l], d_in) * inv_dist
+            W[W_MIN, j, l] = 1.0
+            W[W_MOUT, j, l] = 1.0
+            W[W_FR, j, l] = 0.0
+            W[W_TOUCH, j, l] = 0.0
+    active = 0
+    for k in range(slot.shape[0]):
+        for l in range(LANES):
+            active += slot[k, 2, l]
+    if active:  # the call itself costs ~20 % of a right-hand side (reference counts of its arrays)
+        defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W)
+    for j in range(nball):
+        for l in range(LANES):
+            c, s, rho, dx, dy, inv_dist, d_in = ball_contact(Y, P, CA, SA, j, l)
+            d_out = Y[3 + j, l]
+            m_in = W[W_MIN, j, l]
+            m_out = W[W_MOUT, j, l]
+            q_in = hertz(P[K_IN, l], d_in) * inv_dist * m_in
             dY[nv, l] -= q_in * dx
             dY[nv + 1, l] -= q_in * dy
-            touch = 1.0 if (d_in > 0.0) | (d_out > 0.0) else 0.0
-            om = cage_speed(Y, P, l)
+            touch = 1.0 if ((d_in * m_in > 0.0) | (d_out * m_out > 0.0) | (W[W_TOUCH, j, l] > 0.0)) else 0.0
+            om = W[W_OM, 0, l]
             ud = Y[nv + 3 + j, l]
             dY[3 + j, l] = ud
             dY[nv + 3 + j, l] = (rho * om * om - P[GRAV, l] * s + P[IM_B, l] * (
-                q_in * (dx * c + dy * s) - hertz(P[K_OUT, l], d_out) - touch * P[C_ROL, l] * ud))
-    for k in range(slot.shape[0]):
-        for l in range(LANES):
-            j = slot[k, l]
-            c0 = Y[ic, l]
-            s0 = Y[ic + 1, l]
-            c = c0 * CA[j, l] - s0 * SA[j, l]
-            s = s0 * CA[j, l] + c0 * SA[j, l]
-            x_en = P[EN_C, l] * s - P[EN_S, l] * c
-            x_ex = c * P[EX_S, l] - s * P[EX_C, l]
-            diag[k, X_EN, l] = x_en
-            diag[k, X_EX, l] = x_ex
-            if not ((x_en > 0.0) & (x_ex > 0.0)):
-                # outside the span no edge touches, and no pass contact is defined; most slot balls
-                # are outside most of the time, so this is worth a branch in a scalar loop
-                diag[k, D_IN, l] = OUTSIDE
-                diag[k, D_SURF, l] = OUTSIDE
-                diag[k, D_EN, l] = OUTSIDE
-                diag[k, D_EX, l] = OUTSIDE
-                continue
-            c, s, rho, dx, dy, inv_dist, d_in, d_out, inside = ball_contact(Y, P, CA, SA, j, l)
-            ro = P[R_O, l]
-            # |b - C|^2 = rho^2 + r_o^2 - 2 rho r_o cos(angle between ball and corner)
-            cos_en = c * P[EN_C, l] + s * P[EN_S, l]
-            cos_ex = c * P[EX_C, l] + s * P[EX_S, l]
-            g2_en = rho * rho + ro * ro - 2.0 * rho * ro * cos_en
-            g2_ex = rho * rho + ro * ro - 2.0 * rho * ro * cos_ex
-            ig_en = 1.0 / np.sqrt(g2_en)
-            ig_ex = 1.0 / np.sqrt(g2_ex)
-            d_en = P[R_B, l] - g2_en * ig_en
-            d_ex = P[R_B, l] - g2_ex * ig_ex
-            # inward radial part of the corner force Q (b - C)/|b - C|
-            r_out = (hertz(P[K_EDGE, l], d_en) * (ro * cos_en - rho) * ig_en
-                     + hertz(P[K_EDGE, l], d_ex) * (ro * cos_ex - rho) * ig_ex)
-            edge_only = ((d_en > 0.0) | (d_ex > 0.0)) & (d_in <= 0.0) & (d_out <= 0.0)
-            extra_damp = 1.0 if edge_only else 0.0
-            dY[nv + 3 + j, l] -= (r_out + extra_damp * P[C_ROL, l] * Y[nv + 3 + j, l]) * P[IM_B, l]
-            diag[k, D_IN, l] = d_in
-            diag[k, D_SURF, l] = d_out
-            diag[k, D_EN, l] = d_en
-            diag[k, D_EX, l] = d_ex
+                q_in * (dx * c + dy * s) - hertz(P[K_OUT, l], d_out) * m_out - touch * P[C_ROL, l] * ud
+                + W[W_FR, j, l]))
     for l in range(LANES):
         x = Y[0, l]
         y = Y[1, l]
@@ -190,22 +407,25 @@ def rhs(Y, P, CA, SA, slot, dY, diag):
         vy = Y[nv + 1, l]
         vz = Y[nv + 2, l]
         f_res = P[K_R, l] * z + P[C_R, l] * vz
-        ax = (dY[nv, l] - P[C_S, l] * vx - P[K_S, l] * x) * P[IM_IN, l]
-        ay = (dY[nv + 1, l] - P[C_S, l] * vy - P[K_S, l] * y - P[LOAD, l] + f_res) * P[IM_IN, l] - P[GRAV, l]
+        ax = (dY[nv, l] - P[C_S, l] * vx - P[K_S, l] * x - P[LOAD_X, l]) * P[IM_IN, l]
+        ay = (dY[nv + 1, l] - P[C_S, l] * vy - P[K_S, l] * y - P[LOAD_Y, l] + f_res) * P[IM_IN, l] - P[GRAV, l]
         dY[0, l] = vx
         dY[1, l] = vy
         dY[2, l] = vz
         dY[nv, l] = ax
         dY[nv + 1, l] = ay
         dY[nv + 2, l] = -f_res * P[IM_R, l] - ay
-        om = cage_speed(Y, P, l)
+        om = W[W_OM, 0, l]
         dY[ic, l] = -om * Y[ic + 1, l]
         dY[ic + 1, l] = om * Y[ic, l]
+        dY[ic + 2, l] = 1.0
+        dY[ic + 3, l] = W[W_OM, 1, l]
 
 
 @nb.njit(**JIT)
 def ball_deflections(Y, P, CA, SA, d_in, d_out):
-    """Signed inner and surface deflections [m] of every ball, d_in[j, l] and d_out[j, l]."""
+    """Signed inner- and outer-raceway deflections [m] of every ball, d_in[j, l] and d_out[j, l]."""
     for j in range(d_in.shape[0]):
         for l in range(Y.shape[1]):
-            d_in[j, l], d_out[j, l] = ball_contact(Y, P, CA, SA, j, l)[6:8]
+            d_in[j, l] = ball_contact(Y, P, CA, SA, j, l)[6]
+            d_out[j, l] = Y[3 + j, l]

@@ -19,20 +19,36 @@ import numpy as np
 
 from spallsim.gen.equations import (
     C_R,
-    D_EN,
+    D_ANY,
+    D_BOT,
     D_EX,
-    D_IN,
-    D_SURF,
-    EN_C,
-    EN_S,
+    GE_BALL,
+    GE_E0C,
+    GE_E0S,
+    GE_E1C,
+    GE_E1S,
+    GE_KIND,
+    GE_NSLOT,
+    GE_PHI0,
+    GE_RATE,
+    GE_SIGN,
+    GE_SLOT0,
     IM_R,
     JIT,
     K_R,
+    KIND_BALL_IN,
+    KIND_BALL_OUT,
+    KIND_INNER,
+    KIND_NONE,
+    KIND_OUTER,
     LANES,
     N_DIAG,
+    N_EXTRA,
+    N_W,
     OUTSIDE,
     X_EN,
     X_EX,
+    body_frame,
     rhs,
 )
 
@@ -73,8 +89,8 @@ RK4_ERR = np.array([0, 0, 0, 1 / 6, 0, 0, -1 / 6])
 METHODS = {"dp5": (DP5_TAB, DP5_ERR, DP5_DD, 5, 0.2), "rk4": (RK4_TAB, RK4_ERR, np.zeros(7), 3, 0.25)}
 
 # Event record columns.
-EV_BALL, EV_ENTRY, EV_LIFTOFF, EV_BOTTOM, EV_EXIT_IMPACT, EV_EXIT = 0, 1, 2, 3, 4, 5
-N_EV = 6
+EV_BALL, EV_ENTRY, EV_LIFTOFF, EV_BOTTOM, EV_EXIT_IMPACT, EV_EXIT, EV_ENTRY_INDEX = 0, 1, 2, 3, 4, 5, 6
+N_EV = 7
 # Per-lane statistics.
 ST_ACCEPTED, ST_REJECTED, ST_FAILED, ST_FAIL_T = 0, 1, 2, 3
 N_STAT = 4
@@ -83,46 +99,115 @@ LOG_1E_4 = math.log(1e-4)  # the PI controller's memory of the last error, floor
 SLOT_MARGIN_RAD = 0.02  # a ball this close before the entry edge already gets edge contacts
 
 
-@nb.njit(**JIT)
-def choose_slots(Y, P, ANG, slot):
-    """Balls that may be inside the defect's span during the next step (see :func:`rhs`).
-
-    The first slot is the ball that entered most recently (or is within SLOT_MARGIN_RAD of
-    entering); the others follow it into the defect, one ball spacing apart.
-    """
-    nv = (Y.shape[0] - 2) // 2
-    nball = nv - 3
-    two_pi = 2.0 * math.pi
-    for l in range(Y.shape[1]):
-        theta = math.atan2(Y[2 * nv + 1, l], Y[2 * nv, l])
-        phi_en = math.atan2(P[EN_S, l], P[EN_C, l])
-        best = 0
-        best_rel = 1e9
-        for j in range(nball):
-            rel = (theta + ANG[j, l] - phi_en + SLOT_MARGIN_RAD) % two_pi
-            if rel < best_rel:
-                best_rel = rel
-                best = j
-        for k in range(slot.shape[0]):
-            slot[k, l] = (best + k) % nball
+@nb.njit(inline="always", fastmath=True)
+def _near(sign, e0c, e0s, e1c, e1s, c, s, sin_margin):
+    """Whether direction (c, s) lies within the margin of the span from (e0c, e0s) to (e1c, e1s)."""
+    return ((sign * (e0c * s - e0s * c) > -sin_margin) & (sign * (c * e1s - s * e1c) > -sin_margin)
+            & (c * e0c + s * e0s > 0.0))
 
 
 @nb.njit(**JIT)
-def advance_slots(Y, P, CA, SA, slot):
-    """Move the slots on by one ball when the next ball comes within SLOT_MARGIN_RAD of the entry.
+def _fill_slots(Y, CA, SA, GE, slot, e, l, first):
+    """Entry e's slots: ``first``, the ball that entered last (or is about to), then the balls ahead of
+    it in the direction of travel over the defect; each active while its contact direction lies
+    within SLOT_MARGIN_RAD of the span. The ball's cage direction stands in for the contact direction
+    (they differ by the inner race's offset over its radius, ~1e-4 rad, well inside the margin).
 
-    Cheap form of :func:`choose_slots` for consecutive steps: one ball's direction per lane.
+    Not inlined, and its helpers take scalars: numba's reference counts on the array arguments of
+    inlined functions cost more than the work (see :func:`spallsim.gen.equations.body_frame`).
     """
     nball = CA.shape[0]
-    ic = Y.shape[0] - 2
+    ic = Y.shape[0] - N_EXTRA
     sin_margin = math.sin(SLOT_MARGIN_RAD)
-    for l in range(LANES):
-        j = (slot[0, l] - 1) % nball
+    kind = GE[e, GE_KIND, l]
+    sign = GE[e, GE_SIGN, l]
+    a = int(GE[e, GE_SLOT0, l])
+    for k in range(int(GE[e, GE_NSLOT, l])):
+        j = (first + int(sign) * k) % nball
         c = Y[ic, l] * CA[j, l] - Y[ic + 1, l] * SA[j, l]
         s = Y[ic + 1, l] * CA[j, l] + Y[ic, l] * SA[j, l]
-        if P[EN_C, l] * s - P[EN_S, l] * c > -sin_margin and P[EN_C, l] * c + P[EN_S, l] * s > 0.0:
-            for k in range(slot.shape[0]):
-                slot[k, l] = (j + k) % nball
+        e0c, e0s, e1c, e1s = GE[e, GE_E0C, l], GE[e, GE_E0S, l], GE[e, GE_E1C, l], GE[e, GE_E1S, l]
+        if kind != KIND_OUTER:
+            cr, sr = body_frame(kind, 1.0, 0.0, GE[e, GE_PHI0, l], GE[e, GE_RATE, l], Y[ic + 3, l], c, s)
+            e0c, e0s = cr * e0c - sr * e0s, sr * e0c + cr * e0s
+            e1c, e1s = cr * e1c - sr * e1s, sr * e1c + cr * e1s
+        if kind == KIND_BALL_IN:  # the inner contact faces the other way
+            c = -c
+            s = -s
+        slot[a + k, 0, l] = j
+        slot[a + k, 1, l] = e
+        slot[a + k, 2, l] = _near(sign, e0c, e0s, e1c, e1s, c, s, sin_margin)
+
+
+@nb.njit(**JIT)
+def choose_slots(Y, P, CA, SA, GE, GV, slot):
+    """(ball, entry, active) triples of the balls that may touch a defect (see :func:`rhs`).
+
+    A ball defect's entry holds its ball. A race defect's entry holds consecutive balls from the one
+    whose direction entered its span most recently, or comes within SLOT_MARGIN_RAD of entering.
+    A slot is active while its contact direction lies within SLOT_MARGIN_RAD of the span: the step
+    size keeps a direction from crossing the margin within one step, so an inactive slot cannot touch
+    its defect during the step, and an active one is evaluated at least one step before it enters.
+    Unused slots get entry -1.
+    """
+    nball = CA.shape[0]
+    ic = Y.shape[0] - N_EXTRA
+    for l in range(Y.shape[1]):
+        for k in range(slot.shape[0]):
+            slot[k, 0, l] = 0
+            slot[k, 1, l] = -1
+            slot[k, 2, l] = 0
+        for e in range(GE.shape[0]):
+            kind = GE[e, GE_KIND, l]
+            if kind == KIND_NONE:
+                continue
+            if kind >= KIND_BALL_OUT:
+                _fill_slots(Y, CA, SA, GE, slot, e, l, int(GE[e, GE_BALL, l]))
+                continue
+            ec, es = GE[e, GE_E0C, l], GE[e, GE_E0S, l]
+            if kind != KIND_OUTER:
+                cr, sr = body_frame(kind, 1.0, 0.0, GE[e, GE_PHI0, l], GE[e, GE_RATE, l], Y[Y.shape[0] - 1, l],
+                                    1.0, 0.0)
+                ec, es = cr * ec - sr * es, sr * ec + cr * es
+            sign = GE[e, GE_SIGN, l]
+            best = 0
+            best_rel = 1e9
+            for j in range(nball):
+                c = Y[ic, l] * CA[j, l] - Y[ic + 1, l] * SA[j, l]
+                s = Y[ic + 1, l] * CA[j, l] + Y[ic, l] * SA[j, l]
+                rel = (sign * math.atan2(ec * s - es * c, ec * c + es * s) + SLOT_MARGIN_RAD) % (2.0 * math.pi)
+                if rel < best_rel:
+                    best_rel = rel
+                    best = j
+            _fill_slots(Y, CA, SA, GE, slot, e, l, best)
+
+
+@nb.njit(**JIT)
+def advance_slots(Y, P, CA, SA, GE, GV, slot):
+    """Move a race entry's slots on by one ball when the next ball comes within SLOT_MARGIN_RAD of
+    its entry edge, and update every slot's activity: the cheap form of :func:`choose_slots` for
+    consecutive steps."""
+    nball = CA.shape[0]
+    ic = Y.shape[0] - N_EXTRA
+    sin_margin = math.sin(SLOT_MARGIN_RAD)
+    for l in range(LANES):
+        for e in range(GE.shape[0]):
+            kind = GE[e, GE_KIND, l]
+            if kind == KIND_NONE:
+                continue
+            first = slot[int(GE[e, GE_SLOT0, l]), 0, l]
+            if kind < KIND_BALL_OUT:
+                sign = int(GE[e, GE_SIGN, l])
+                j = (first - sign) % nball
+                c = Y[ic, l] * CA[j, l] - Y[ic + 1, l] * SA[j, l]
+                s = Y[ic + 1, l] * CA[j, l] + Y[ic, l] * SA[j, l]
+                ec, es = GE[e, GE_E0C, l], GE[e, GE_E0S, l]
+                if kind == KIND_INNER:
+                    cr, sr = body_frame(kind, 1.0, 0.0, GE[e, GE_PHI0, l], GE[e, GE_RATE, l], Y[ic + 3, l], c, s)
+                    ec, es = cr * ec - sr * es, sr * ec + cr * es
+                if (sign * (ec * s - es * c) > -sin_margin) & (ec * c + es * s > 0.0):
+                    first = j
+            _fill_slots(Y, CA, SA, GE, slot, e, l, first)
 
 
 @nb.njit(**JIT)
@@ -187,10 +272,18 @@ def _crossing(t_old, h, v0, v1):
 
 @nb.njit(inline="always")  # inlined: a call would copy every array argument's struct
 def _track_events(l, t_old, h, slot, diag, prev, open_rec, ev, n_ev):
-    """Update ball-pass records of lane l after an accepted step (MODEL.md "Numerics")."""
+    """Update the pass records of lane l after an accepted step (MODEL.md "Numerics").
+
+    A pass of ball j over entry e opens when the contact direction enters the span; bottom and exit
+    impact are the first contacts with a bottom or exit-side feature, lift-off the first moment the
+    ball touches nothing, the exit when the direction leaves the span.
+    """
     for k in range(slot.shape[0]):
-        j = slot[k, l]
-        p_xen, p_xex = prev[j, X_EN, l], prev[j, X_EX, l]
+        if not slot[k, 2, l]:
+            continue
+        e = slot[k, 1, l]
+        j = slot[k, 0, l]
+        p_xen, p_xex = prev[e, j, X_EN, l], prev[e, j, X_EX, l]
         c_xen, c_xex = diag[k, X_EN, l], diag[k, X_EX, l]
         was_in = p_xen > 0.0 and p_xex > 0.0
         now_in = c_xen > 0.0 and c_xex > 0.0
@@ -200,39 +293,39 @@ def _track_events(l, t_old, h, slot, diag, prev, open_rec, ev, n_ev):
             rec = n_ev[l]
             n_ev[l] += 1
             ev[l, rec, EV_BALL] = j
+            ev[l, rec, EV_ENTRY_INDEX] = e
             t_from = _crossing(t_old, h, p_xen, c_xen)
             ev[l, rec, EV_ENTRY] = t_from
-            open_rec[j, l] = rec
-        rec = open_rec[j, l]
+            open_rec[e, j, l] = rec
+        rec = open_rec[e, j, l]
         if rec >= 0:
-            for col, row in ((EV_BOTTOM, D_SURF), (EV_EXIT_IMPACT, D_EX)):
+            for col, row in ((EV_BOTTOM, D_BOT), (EV_EXIT_IMPACT, D_EX)):
                 if math.isnan(ev[l, rec, col]) and diag[k, row, l] > 0.0 and now_in:
-                    v0 = prev[j, row, l]
+                    v0 = prev[e, j, row, l]
                     ev[l, rec, col] = t_from if (entered or v0 == OUTSIDE) else max(
                         t_from, _crossing(t_old, h, v0, diag[k, row, l]))
             if math.isnan(ev[l, rec, EV_LIFTOFF]) and now_in:
-                m0 = max(max(prev[j, D_IN, l], prev[j, D_SURF, l]), max(prev[j, D_EN, l], prev[j, D_EX, l]))
-                m1 = max(max(diag[k, D_IN, l], diag[k, D_SURF, l]), max(diag[k, D_EN, l], diag[k, D_EX, l]))
+                m0 = prev[e, j, D_ANY, l]
+                m1 = diag[k, D_ANY, l]
                 if m1 <= 0.0 and (m0 > 0.0 or entered):
                     ev[l, rec, EV_LIFTOFF] = t_from if entered else _crossing(t_old, h, m0, m1)
             if was_in and not now_in:
                 ev[l, rec, EV_EXIT] = _crossing(t_old, h, p_xex, c_xex)
-                open_rec[j, l] = -1
+                open_rec[e, j, l] = -1
         for r in range(N_DIAG):
-            prev[j, r, l] = diag[k, r, l]
+            prev[e, j, r, l] = diag[k, r, l]
 
 
 @nb.njit(**DRIVER_JIT)
-def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
+def integrate_group(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
                     dense_rows, out, trace, ev, n_ev, stats, tab, err_w, dd, n_inner, q_exp):
     """Integrate one group of L bearings from their start times to t_end.
 
     Parameters
     ----------
-    P, CA, SA : ndarray
-        Parameters and ball-angle cosines/sines, see :func:`spallsim.gen.equations.rhs`.
-    ANG : ndarray, shape (nb, L)
-        Ball angles ahead of the cage reference [rad].
+    P, CA, SA, SPD, GE, GV : ndarray
+        Parameters, ball-angle cosines/sines, speed profile and defects, see
+        :func:`spallsim.gen.equations.rhs`.
     Y0 : ndarray, shape (n_states, L)
         Initial states, lane l at time k0[l] grid_dt.
     inv_scale : ndarray, shape (n_states, L)
@@ -251,7 +344,7 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
     grid_dt : float
         Spacing of the output grid [s].
     n_slot : int
-        Defect-slot balls per lane.
+        Defect slots per lane (see :func:`choose_slots`).
     dense_rows : ndarray of int64
         State rows sampled on the grid, a negative entry -1 - r meaning the time derivative of row
         r. The first four must be z, z', x_in'', y_in'' (rows 2, nv + 2, -1 - nv, -2 - nv).
@@ -260,7 +353,7 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
     trace : ndarray, shape (L, len(dense_rows) - 4, n_grid)
         The remaining dense rows (an empty second axis for none).
     ev, n_ev : ndarray
-        Ball-pass records (L, max_events, N_EV), NaN where an event did not occur, and their count.
+        Pass records (L, max_events, N_EV), NaN where an event did not occur, and their count.
     stats : ndarray, shape (L, N_STAT)
         Accepted and rejected steps; failure flag and time of a numerical blow-up.
     tab, err_w, dd, n_inner, q_exp
@@ -268,19 +361,22 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
     """
     ns = Y0.shape[0]
     L = LANES
-    nv = (ns - 2) // 2
+    nv = (ns - N_EXTRA) // 2
     nball = nv - 3
     n_grid = out.shape[2]
     Y = Y0.copy()
     Yt = np.empty_like(Y)
     K = np.zeros((7, ns, L))  # zeros: a stage multiplies later K by 0, and 0 * NaN garbage is NaN
-    slot = np.zeros((n_slot, L), dtype=np.int64)
+    slot = np.zeros((n_slot, 3, L), dtype=np.int64)
     diag = np.empty((n_slot, N_DIAG, L))
-    prev = np.full((nball, N_DIAG, L), OUTSIDE)
-    for j in range(nball):
-        for l in range(L):
-            prev[j, X_EN, l] = -1.0
-    open_rec = np.full((nball, L), -1, dtype=np.int64)
+    W = np.empty((N_W, nball, L))
+    n_entry = GE.shape[0]
+    prev = np.full((n_entry, nball, N_DIAG, L), OUTSIDE)
+    for e in range(n_entry):
+        for j in range(nball):
+            for l in range(L):
+                prev[e, j, X_EN, l] = -1.0
+    open_rec = np.full((n_entry, nball, L), -1, dtype=np.int64)
     t = np.empty(L)
     h = np.empty(L)
     gi = np.empty(L, dtype=np.int64)
@@ -297,16 +393,20 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
     rc = np.empty((dense_rows.shape[0], 5))
     val = np.empty(dense_rows.shape[0])
 
-    choose_slots(Y, P, ANG, slot)
-    rhs(Y, P, CA, SA, slot, K[0], diag)
+    choose_slots(Y, P, CA, SA, GE, GV, slot)
+    rhs(Y, P, CA, SA, SPD, GE, GV, slot, K[0], diag, W)
     for l in range(L):
         for k in range(n_slot):
-            j = slot[k, l]
+            if not slot[k, 2, l]:
+                continue
+            e = slot[k, 1, l]
+            j = slot[k, 0, l]
             for r in range(N_DIAG):
-                prev[j, r, l] = diag[k, r, l]
+                prev[e, j, r, l] = diag[k, r, l]
             if diag[k, X_EN, l] > 0.0 and diag[k, X_EX, l] > 0.0 and n_ev[l] < ev.shape[1]:
-                open_rec[j, l] = n_ev[l]  # a pass already under way at the start: entry unknown
+                open_rec[e, j, l] = n_ev[l]  # a pass already under way at the start: entry unknown
                 ev[l, n_ev[l], EV_BALL] = j
+                ev[l, n_ev[l], EV_ENTRY_INDEX] = e
                 n_ev[l] += 1
 
     while True:
@@ -318,12 +418,12 @@ def integrate_group(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
             n_active += active[l]
         if n_active == 0:
             break
-        advance_slots(Y, P, CA, SA, slot)
+        advance_slots(Y, P, CA, SA, GE, GV, slot)
         for s in range(n_inner):
             _stage(Y, K, tab, s, hs, Yt)
-            rhs(Yt, P, CA, SA, slot, K[s + 1], diag)
+            rhs(Yt, P, CA, SA, SPD, GE, GV, slot, K[s + 1], diag, W)
         _stage(Y, K, tab, n_inner, hs, Yt)  # Yt is now the new solution; K[6] its derivative (FSAL)
-        rhs(Yt, P, CA, SA, slot, K[6], diag)
+        rhs(Yt, P, CA, SA, SPD, GE, GV, slot, K[6], diag, W)
         _error_norm(K, err_w, hs, inv_scale, err)
         for l in range(L):
             take[l] = 0.0
@@ -403,7 +503,7 @@ def _dense_output(l, t_old, h, k_first, grid_dt, n_grid, gi, Y, Yn, K, dd, P, de
 
 
 @nb.njit(parallel=True, cache=True, nogil=True)
-def integrate_batch(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
+def integrate_batch(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
                     dense_rows, out, trace, ev, n_ev, stats, n_threads, tab, err_w, dd, n_inner, q_exp):
     """Run :func:`integrate_group` over consecutive groups of LANES bearings on all cores.
 
@@ -417,24 +517,24 @@ def integrate_batch(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_
     # blocks of groups (prange's static split) would give one core all the expensive ones.
     for t in nb.prange(n_threads):
         for g in range(t, n_groups, n_threads):
-            _integrate_group_slice(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt,
+            _integrate_group_slice(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt,
                                    n_slot, dense_rows, out, trace, ev, n_ev, stats, g * LANES,
                                    tab, err_w, dd, n_inner, q_exp)
 
 
 @nb.njit(cache=True, nogil=True)
-def integrate_serial(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
+def integrate_serial(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
                      dense_rows, out, trace, ev, n_ev, stats, tab, err_w, dd, n_inner, q_exp):
     """:func:`integrate_batch` in the calling thread only: no parallel region to start, for callers
     that are themselves one of several worker threads (corpus generation)."""
     for g in range(Y0.shape[1] // LANES):
-        _integrate_group_slice(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt,
+        _integrate_group_slice(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt,
                                n_slot, dense_rows, out, trace, ev, n_ev, stats, g * LANES,
                                tab, err_w, dd, n_inner, q_exp)
 
 
 @nb.njit(cache=True, nogil=True)
-def _integrate_group_slice(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
+def _integrate_group_slice(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
                            dense_rows, out, trace, ev, n_ev, stats, a, tab, err_w, dd, n_inner, q_exp):
     """:func:`integrate_group` on lanes a .. a + LANES of the batch arrays."""
     b = a + LANES
@@ -444,7 +544,8 @@ def _integrate_group_slice(P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_
     g_n_ev = np.zeros(LANES, dtype=np.int64)
     g_stats = np.zeros((LANES, stats.shape[1]))
     integrate_group(np.ascontiguousarray(P[:, a:b]), np.ascontiguousarray(CA[:, a:b]),
-                    np.ascontiguousarray(SA[:, a:b]), np.ascontiguousarray(ANG[:, a:b]),
+                    np.ascontiguousarray(SA[:, a:b]), np.ascontiguousarray(SPD[:, a:b]),
+                    np.ascontiguousarray(GE[:, :, a:b]), np.ascontiguousarray(GV[:, :, :, a:b]),
                     np.ascontiguousarray(Y0[:, a:b]), np.ascontiguousarray(inv_scale[:, a:b]),
                     k0[a:b], k_first, t_end, h_max[a:b], h_min, grid_dt, n_slot, dense_rows,
                     out[a:b], trace[a:b], g_ev, g_n_ev, g_stats, tab, err_w, dd, n_inner, q_exp)

@@ -11,12 +11,87 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from spallsim._validate import check_choice, check_positive, check_range
+
+#: Vertical entry and exit walls and a flat bottom: the paper's defect (eq. 4).
+RECTANGULAR = ((0.0, 0.0), (0.0, 1.0), (1.0, 1.0), (1.0, 0.0))
+
+
+def sloped_profile(edge_fraction: float) -> tuple:
+    """A flat-bottomed defect whose entry and exit walls slope over ``edge_fraction`` of its length [-]."""
+    e = check_range("edge_fraction", edge_fraction, 0.0, 0.5, low_open=False, high_open=False)
+    return RECTANGULAR if e == 0.0 else ((0.0, 0.0), (e, 1.0), (1.0 - e, 1.0), (1.0, 0.0))
+
+
+def rounded_profile(n: int = 24) -> tuple:
+    """A defect with a half-sine depth profile (a worn, rounded pit), sampled at ``n`` points."""
+    x = [i / (n - 1) for i in range(n)]
+    return tuple((xi, math.sin(math.pi * xi)) for xi in x)
+
+
+PROFILES = {"rectangular": lambda: RECTANGULAR, "sloped": sloped_profile, "rounded": rounded_profile}
+
+
+def check_profile(profile) -> tuple:
+    """The profile as a tuple of (x, depth) pairs, or a one-line error naming the bad point.
+
+    ``x`` is the position along the rolling direction as a fraction of the length, from the edge a
+    ball meets first (0) to the edge it leaves over (1); ``depth`` a fraction of ``depth_mm``. The
+    points start at (0, 0), end at (1, 0), have non-decreasing x, no repeated point, depths in
+    [0, 1] reaching 1.
+    """
+    try:
+        pts = tuple((float(x), float(d)) for x, d in profile)
+    except (TypeError, ValueError):
+        raise ValueError(f"profile={profile!r} must be a sequence of (x, depth) pairs") from None
+    if len(pts) < 3 or pts[0] != (0.0, 0.0) or pts[-1] != (1.0, 0.0):
+        raise ValueError(f"profile={profile!r} must start at (0, 0), end at (1, 0) and have >= 3 points")
+    for i, (x, d) in enumerate(pts):
+        check_range(f"profile[{i}] x", x, 0.0, 1.0, low_open=False, high_open=False)
+        check_range(f"profile[{i}] depth", d, 0.0, 1.0, low_open=False, high_open=False)
+        if i and (x < pts[i - 1][0] or (x, d) == pts[i - 1]):
+            raise ValueError(f"profile[{i}]={pts[i]!r} must lie after profile[{i - 1}]={pts[i - 1]!r} "
+                             "(x non-decreasing, no repeated point)")
+    if max(d for _, d in pts) != 1.0:
+        raise ValueError(f"profile={profile!r}: its deepest point must have depth 1 (depth_mm sets the scale)")
+    return pts
+
+
+class _Defect:
+    """Checks and geometry shared by the three defect kinds (each a frozen dataclass with
+    ``length_mm``, ``depth_mm``, ``angle_deg`` and ``profile``)."""
+
+    kind = ""  # the ``fault`` label
+
+    def __post_init__(self):
+        check_positive("length_mm", self.length_mm)
+        check_positive("depth_mm", self.depth_mm)
+        check_range("angle_deg", self.angle_deg, -180.0, 180.0, low_open=False, high_open=False)
+        object.__setattr__(self, "profile", check_profile(self.profile))
+
+    def radius_m(self, bearing) -> float:
+        """Radius of the surface the defect is cut into [m]."""
+        raise NotImplementedError
+
+    def span_rad(self, bearing) -> float:
+        """Angular span of the defect on its surface [rad]."""
+        return self.length_mm * 1e-3 / self.radius_m(bearing)
+
+    def check_fits(self, bearing) -> None:
+        """Refuse a defect the geometry cannot hold: depth below the ball radius, a span below 45 deg."""
+        check_range("depth_mm", self.depth_mm, 0.0, bearing.ball_diameter_mm / 2)
+        check_range("length_mm", self.length_mm, 0.0, 0.25 * math.pi * self.radius_m(bearing) * 1e3)
+
+    @property
+    def is_rectangular(self) -> bool:
+        return self.profile == RECTANGULAR
 
 
 @dataclass(frozen=True)
-class OuterRaceDefect:
-    """A rectangular outer-race defect with sharp edges (paper eq. 4).
+class OuterRaceDefect(_Defect):
+    """A defect in the stationary outer race, by default rectangular with sharp edges (paper eq. 4).
 
     Parameters
     ----------
@@ -24,45 +99,184 @@ class OuterRaceDefect:
         Arc length of the defect at the outer-race radius r_o, along the rolling direction [mm];
         the angular span is length / r_o.
     depth_mm : float
-        Depth Delta below the raceway surface [mm]; must be smaller than the ball radius.
+        Depth Delta below the raceway surface at the deepest point [mm]; smaller than the ball radius.
     angle_deg : float
-        Angle of the defect's centre from the load-zone centre [deg], positive in the direction the
-        balls roll. 0 is the bottom of the load zone (CWRU's "@6:00").
+        Angle of the defect's centre from the bottom of the bearing (6:00, the load-zone centre for a
+        downward load) [deg], positive in the direction the balls roll (CWRU's "@6:00" is 0).
+    profile : sequence of (x, depth)
+        Depth profile along the rolling direction as fractions of length and depth (see
+        :func:`check_profile`); :data:`RECTANGULAR` by default.
     """
 
     length_mm: float
     depth_mm: float
     angle_deg: float = 0.0
+    profile: tuple = RECTANGULAR
+    kind = "outer_race"
+
+    def radius_m(self, bearing) -> float:
+        return bearing.r_outer_m
+
+
+@dataclass(frozen=True)
+class InnerRaceDefect(_Defect):
+    """A defect in the inner race, turning with the shaft: it meets a ball at BPFI and passes the load
+    zone once per revolution.
+
+    Parameters
+    ----------
+    length_mm : float
+        Arc length at the inner-race radius r_i [mm].
+    depth_mm : float
+        Depth below the raceway at the deepest point [mm].
+    angle_deg : float
+        Angle of the defect's centre from the bottom of the bearing at t = 0 [deg], positive in the
+        direction of rotation.
+    profile : sequence of (x, depth)
+        As for :class:`OuterRaceDefect`, x from the edge a ball meets first (the defect's leading
+        edge: the race overtakes the balls).
+    """
+
+    length_mm: float
+    depth_mm: float
+    angle_deg: float = 0.0
+    profile: tuple = RECTANGULAR
+    kind = "inner_race"
+
+    def radius_m(self, bearing) -> float:
+        return bearing.r_inner_m
+
+
+@dataclass(frozen=True)
+class BallDefect(_Defect):
+    """A defect on one ball's surface, turning with the ball's spin: it strikes the outer and the inner
+    race alternately (2 x BSF), carried round the load zone by the cage (FTF).
+
+    Parameters
+    ----------
+    length_mm : float
+        Arc length on the ball's equator (radius r_b) [mm].
+    depth_mm : float
+        Depth below the ball's surface at the deepest point [mm].
+    ball : int
+        Index of the defective ball (ball 0 is the one at ``ball0_angle_deg``).
+    angle_deg : float
+        Angle of the defect's centre on the ball from the outward radial direction (facing the outer
+        race) at t = 0 [deg].
+    profile : sequence of (x, depth)
+        As for :class:`OuterRaceDefect`.
+    """
+
+    length_mm: float
+    depth_mm: float
+    ball: int = 0
+    angle_deg: float = 0.0
+    profile: tuple = RECTANGULAR
+    kind = "ball"
 
     def __post_init__(self):
-        check_positive("length_mm", self.length_mm)
-        check_positive("depth_mm", self.depth_mm)
-        check_range("angle_deg", self.angle_deg, -180.0, 180.0, low_open=False, high_open=False)
+        super().__post_init__()
+        if not float(self.ball).is_integer() or self.ball < 0:
+            raise ValueError(f"ball={self.ball!r} is out of range; valid range is integers >= 0")
+
+    def radius_m(self, bearing) -> float:
+        return bearing.r_ball_m
 
     def check_fits(self, bearing) -> None:
-        """Refuse a defect the geometry cannot hold: Delta < r_b and a span below 90 deg."""
-        check_range("depth_mm", self.depth_mm, 0.0, bearing.ball_diameter_mm / 2)
-        check_range("length_mm", self.length_mm, 0.0, 0.25 * math.pi * bearing.r_outer_m * 1e3)
+        super().check_fits(bearing)
+        check_range("ball", self.ball, -1, bearing.n_balls)
+
+
+DEFECT_KINDS = {c.kind: c for c in (OuterRaceDefect, InnerRaceDefect, BallDefect)}
+
+
+@dataclass(frozen=True)
+class SpeedProfile:
+    """Shaft speed against time: piecewise linear through the points, constant before and after.
+
+    Parameters
+    ----------
+    t_s : sequence of float
+        Increasing times from the window's start [s].
+    rpm : sequence of float
+        Shaft speed at those times [rev/min].
+
+    The cage and ball angles are integrated from it inside the engine; see :meth:`ramp`,
+    :meth:`sinusoid` and :meth:`from_tachometer` for the common cases.
+    """
+
+    t_s: tuple
+    rpm: tuple
+
+    def __post_init__(self):
+        t = tuple(float(x) for x in self.t_s)
+        r = tuple(check_range("rpm", x, 0.0, 60000.0) for x in self.rpm)
+        if len(t) != len(r) or len(t) < 1:
+            raise ValueError(f"t_s has {len(t)} values and rpm {len(r)}; give as many, at least one")
+        if any(b <= a for a, b in zip(t, t[1:], strict=False)):
+            raise ValueError("t_s must increase strictly")
+        object.__setattr__(self, "t_s", t)
+        object.__setattr__(self, "rpm", r)
+
+    @classmethod
+    def ramp(cls, rpm_start: float, rpm_end: float, duration_s: float) -> SpeedProfile:
+        """Linear run-up or run-down from ``rpm_start`` at t = 0 to ``rpm_end`` at ``duration_s``."""
+        return cls((0.0, check_positive("duration_s", duration_s)), (rpm_start, rpm_end))
+
+    @classmethod
+    def sinusoid(cls, rpm: float, amplitude: float, frequency_hz: float, duration_s: float,
+                 phase_deg: float = 0.0) -> SpeedProfile:
+        """rpm (1 + amplitude sin(2 pi f t + phase)), sampled 64 times per period over ``duration_s``."""
+        check_range("amplitude", amplitude, 0.0, 0.5, low_open=False)
+        f = check_positive("frequency_hz", frequency_hz)
+        n = max(2, int(math.ceil(64 * f * check_positive("duration_s", duration_s))) + 1)
+        t = [duration_s * i / (n - 1) for i in range(n)]
+        ph = math.radians(phase_deg)
+        return cls(tuple(t), tuple(rpm * (1 + amplitude * math.sin(2 * math.pi * f * x + ph)) for x in t))
+
+    @classmethod
+    def from_tachometer(cls, pulse_times_s, pulses_per_rev: int = 1) -> SpeedProfile:
+        """Speed from a tachometer's pulse times [s]: 60 / (pulses_per_rev dt) at each interval's midpoint."""
+        p = [float(x) for x in pulse_times_s]
+        if len(p) < 2 or any(b <= a for a, b in zip(p, p[1:], strict=False)):
+            raise ValueError("pulse_times_s must hold at least two strictly increasing times")
+        mid = tuple(0.5 * (a + b) for a, b in zip(p, p[1:], strict=False))
+        return cls(mid, tuple(60.0 / (pulses_per_rev * (b - a)) for a, b in zip(p, p[1:], strict=False)))
+
+    def rpm_at(self, t_s):
+        """Shaft speed at times ``t_s`` [rev/min]."""
+        return np.interp(t_s, self.t_s, self.rpm)
+
+    def mean_rpm(self, duration_s: float) -> float:
+        """Mean shaft speed over [0, duration_s] [rev/min] (exact for the piecewise-linear profile)."""
+        t = np.unique(np.clip(np.concatenate([[0.0, duration_s], self.t_s]), 0.0, duration_s))
+        r = self.rpm_at(t)
+        return float(np.sum(0.5 * (r[1:] + r[:-1]) * np.diff(t)) / duration_s)
 
 
 @dataclass(frozen=True)
 class Operating:
-    """Operating condition: constant shaft speed and radial load.
+    """Operating condition: shaft speed and radial load.
 
     Parameters
     ----------
     rpm : float
-        Shaft (inner-race) speed [rev/min], outer race stationary.
+        Shaft (inner-race) speed [rev/min], outer race stationary; with a speed profile
+        (:class:`spallsim.gen.Case`), the reference the profile is scaled against.
     load_n : float
-        Static radial load W on the shaft, pushing the inner race along -y [N].
+        Static radial load W on the shaft [N].
+    load_angle_deg : float
+        Direction of the load from straight down (-y), positive in the direction of rotation [deg].
     """
 
     rpm: float
     load_n: float
+    load_angle_deg: float = 0.0
 
     def __post_init__(self):
         check_range("rpm", self.rpm, 0.0, 60000.0)
         check_range("load_n", self.load_n, 0.0, 1e6, low_open=False)
+        check_range("load_angle_deg", self.load_angle_deg, -180.0, 180.0, low_open=False, high_open=False)
 
 
 @dataclass(frozen=True)

@@ -16,12 +16,14 @@ import pandas as pd
 from scipy import fft, signal
 
 from spallsim._validate import check_choice, check_range
+from spallsim.gen import defects
 from spallsim.gen import equations as eq
 from spallsim.gen.bearing import Bearing
 from spallsim.gen.integrate import (
     EV_BALL,
     EV_BOTTOM,
     EV_ENTRY,
+    EV_ENTRY_INDEX,
     EV_EXIT,
     EV_EXIT_IMPACT,
     EV_LIFTOFF,
@@ -38,7 +40,7 @@ from spallsim.gen.integrate import (
     integrate_batch,
     integrate_serial,
 )
-from spallsim.gen.parameters import Dynamics, Operating, OuterRaceDefect
+from spallsim.gen.parameters import BallDefect, Dynamics, InnerRaceDefect, Operating, OuterRaceDefect, SpeedProfile
 
 #: Default local error tolerance per method, relative to each state's physical scale (see
 #: ``_error_scale``): relative L2 error of the 48 kHz acceleration 2.4e-4 (dp5) and 4.5e-4 (rk4) on the
@@ -62,8 +64,9 @@ class Case:
     Parameters
     ----------
     bearing : Bearing
-    defect : OuterRaceDefect or None
-        None simulates a healthy bearing.
+    defect : OuterRaceDefect, InnerRaceDefect, BallDefect, a tuple of them, or None
+        None simulates a healthy bearing; a tuple, several defects at once (on any components, not
+        overlapping on one surface).
     operating : Operating
     dynamics : Dynamics, optional
         Defaults to the ``"paper"`` preset.
@@ -78,6 +81,9 @@ class Case:
     ball_offsets_deg : tuple of float, optional
         Per-ball angular offsets from even spacing [deg], at most a quarter spacing: with slip they
         make successive passes unevenly spaced, so the fault signal is cyclostationary, not periodic.
+    speed_profile : SpeedProfile, optional
+        Shaft speed against time; the cage, shaft and ball-spin angles are integrated from it (the
+        static start is at its speed at t = 0). ``operating.rpm`` then only names the nominal speed.
     """
 
     bearing: Bearing
@@ -89,14 +95,22 @@ class Case:
     ball_offsets_deg: tuple | None = None
     speed_ripple: float = 0.0
     speed_ripple_phase_deg: float = 0.0
+    speed_profile: SpeedProfile | None = None
 
     def __post_init__(self):
         if not isinstance(self.bearing, Bearing):
             raise ValueError(f"bearing={self.bearing!r} must be a spallsim.gen.Bearing")
         if not isinstance(self.operating, Operating):
             raise ValueError(f"operating={self.operating!r} must be a spallsim.gen.Operating")
-        if self.defect is not None:
-            self.defect.check_fits(self.bearing)
+        if isinstance(self.defect, list):
+            object.__setattr__(self, "defect", tuple(self.defect))
+        for d in self.defects:
+            if not isinstance(d, (OuterRaceDefect, InnerRaceDefect, BallDefect)):
+                raise ValueError(f"defect={d!r} must be an OuterRaceDefect, InnerRaceDefect or BallDefect")
+            d.check_fits(self.bearing)
+        _check_apart(self.defects, self.bearing)
+        if self.speed_profile is not None and not isinstance(self.speed_profile, SpeedProfile):
+            raise ValueError(f"speed_profile={self.speed_profile!r} must be a spallsim.gen.SpeedProfile")
         if self.ball0_angle_deg is not None:
             check_range("ball0_angle_deg", self.ball0_angle_deg, -360.0, 360.0, low_open=False, high_open=False)
         check_range("cage_slip", self.cage_slip, 0.0, 0.2, low_open=False)
@@ -111,11 +125,32 @@ class Case:
             for v in self.ball_offsets_deg:
                 check_range("ball_offsets_deg", v, -quarter, quarter)
 
-    def describe(self) -> str:
+    @property
+    def defects(self) -> tuple:
+        """The defects as a tuple (empty for a healthy bearing)."""
         d = self.defect
-        dtxt = "healthy" if d is None else f"outer race {d.length_mm:g} x {d.depth_mm:g} mm at {d.angle_deg:g} deg"
+        return () if d is None else d if isinstance(d, tuple) else (d,)
+
+    def describe(self) -> str:
+        def one(d):
+            where = f" on ball {d.ball}" if isinstance(d, BallDefect) else ""
+            return f"{d.kind.replace('_', ' ')} {d.length_mm:g} x {d.depth_mm:g} mm at {d.angle_deg:g} deg{where}"
+
+        dtxt = " + ".join(one(d) for d in self.defects) or "healthy"
         return (f"bearing={self.bearing.name} ({self.bearing.n_balls} balls), {dtxt}, "
                 f"rpm={self.operating.rpm:g}, load_n={self.operating.load_n:g}")
+
+
+def _check_apart(defects, bearing) -> None:
+    """Refuse two defects that overlap on one surface (the contact model gives each a smooth partner)."""
+    for i, a in enumerate(defects):
+        for b in defects[:i]:
+            if type(a) is not type(b) or getattr(a, "ball", 0) != getattr(b, "ball", 0):
+                continue
+            la, lb = a.span_rad(bearing), b.span_rad(bearing)
+            s = (math.radians(b.angle_deg - a.angle_deg) - 0.5 * lb + 0.5 * la) % (2 * math.pi)  # b's start from a's
+            if not la <= s <= 2 * math.pi - lb:
+                raise ValueError(f"defect={a!r} overlaps {b!r} on the same surface; keep them apart")
 
 
 @dataclass
@@ -250,12 +285,18 @@ def simulate_batch(cases, duration_s, fs_hz, *, traces=False, tol=None,
 
 def _cost_key(case: Case) -> tuple:
     """Sort key that puts cases needing similar numbers of steps next to each other."""
-    return (case.defect.length_mm if case.defect else 0.0, case.operating.rpm)
+    return (sum(d.length_mm for d in case.defects), case.operating.rpm)
 
 
-def _case_columns(case: Case):
-    """Parameter column (SI) and ball angles of one case."""
-    b, d, op, dyn = case.bearing, case.defect, case.operating, case.dynamics
+#: Spacing of the speed-profile table the kernel interpolates [s].
+SPEED_TABLE_DT_S = 2.5e-4
+
+
+def _case_columns(case: Case, t_end: float):
+    """Kernel inputs of one case: parameter column (SI), ball angles, ball 0's start angle, speed
+    table (omega / omega_nominal from t = 0 to t_end), its inverse spacing, defect entries, slots and
+    the largest angular speed of a race defect relative to the balls [rad/s]."""
+    b, op, dyn = case.bearing, case.operating, case.dynamics
     k_in, k_out = b.hertz_constants()
     wn = 2 * math.pi * dyn.resonator_hz
     p = np.zeros(eq.N_PAR)
@@ -264,28 +305,86 @@ def _case_columns(case: Case):
     p[eq.K_R] = dyn.resonator_mass_kg * wn * wn
     p[eq.C_R] = 2 * dyn.resonator_damping_ratio * dyn.resonator_mass_kg * wn
     p[eq.IM_B], p[eq.C_ROL] = 1 / b.ball_mass_kg, dyn.ball_damping_ns_m
-    p[eq.K_IN], p[eq.K_OUT], p[eq.K_EDGE] = k_in, k_out, k_out
+    p[eq.K_IN], p[eq.K_OUT] = k_in, k_out
     p[eq.R_B], p[eq.R_I], p[eq.R_O] = b.r_ball_m, b.r_inner_m, b.r_outer_m
     p[eq.RHO_NOM] = b.r_outer_m - b.r_ball_m
-    p[eq.LOAD], p[eq.GRAV] = op.load_n, dyn.gravity_m_s2
+    load_angle = math.radians(op.load_angle_deg)
+    p[eq.LOAD_X], p[eq.LOAD_Y] = -op.load_n * math.sin(load_angle), op.load_n * math.cos(load_angle)
+    p[eq.GRAV] = dyn.gravity_m_s2
     p[eq.OMEGA] = b.cage_speed_rad_s(op.rpm) * (1.0 - case.cage_slip)
     phase = math.radians(case.speed_ripple_phase_deg)
     p[eq.RIP_S], p[eq.RIP_C] = case.speed_ripple * math.cos(phase), case.speed_ripple * math.sin(phase)
-    centre = math.radians(-90.0 + (d.angle_deg if d else 0.0))
-    half = 0.5 * d.length_mm * 1e-3 / b.r_outer_m if d else 0.0
-    p[eq.DEPTH] = d.depth_mm * 1e-3 if d else 0.0
-    p[eq.EN_C], p[eq.EN_S] = math.cos(centre - half), math.sin(centre - half)
-    p[eq.EX_C], p[eq.EX_S] = math.cos(centre + half), math.sin(centre + half)
+    p[eq.DEPTH] = max([d.depth_mm * 1e-3 for d in case.defects], default=0.0)
+    if case.speed_profile is None:
+        table = np.ones(2)
+    else:
+        n = int(math.ceil(t_end / SPEED_TABLE_DT_S)) + 2
+        table = case.speed_profile.rpm_at(np.arange(n) * SPEED_TABLE_DT_S) / op.rpm
+        p[eq.SPD_INV_DT] = 1.0 / SPEED_TABLE_DT_S
+    omega_shaft = 2 * math.pi * op.rpm / 60.0
+    omega_spin = -2 * math.pi * b.fault_frequencies(op.rpm).bsf_hz * (1.0 - case.cage_slip)
+    ge, gv, rel, n_slot = defects.entries(case, k_in, k_out, p[eq.OMEGA], omega_shaft, omega_spin)
     spacing = 2 * math.pi / b.n_balls
+    first = case.defects[0] if case.defects else None
+    # by default ball 0 starts half a spacing before the first defect's centre (for a race defect: the
+    # window opens between two passes)
+    centre = math.radians(-90.0 + (first.angle_deg if isinstance(first, (OuterRaceDefect, InnerRaceDefect)) else 0.0))
     ball0 = (centre - 0.5 * spacing if case.ball0_angle_deg is None
              else math.radians(-90.0 + case.ball0_angle_deg))
     ang = spacing * np.arange(b.n_balls) + np.radians(case.ball_offsets_deg or 0.0)
-    n_slot = int((2 * half + SLOT_MARGIN_RAD) // spacing) + 1
-    return p, ang, ball0, n_slot
+    top = float(np.max(table)) * (1.0 + case.speed_ripple)
+    return p, ang, ball0, table, (ge, gv), n_slot, top * max(rel, default=0.0), top * abs(omega_spin) * bool(
+        any(isinstance(d, BallDefect) for d in case.defects))
+
+
+@dataclass
+class _KernelInputs:
+    """The arrays one kernel call takes, over lanes padded to a multiple of LANES (see
+    :func:`spallsim.gen.equations.rhs`), and what the driver needs per lane."""
+
+    P: np.ndarray
+    ANG: np.ndarray
+    CA: np.ndarray
+    SA: np.ndarray
+    SPD: np.ndarray
+    GE: np.ndarray
+    GV: np.ndarray
+    ball0: np.ndarray
+    n_slot: int
+    rel_speed: np.ndarray  # largest angular speed of a race defect relative to the balls [rad/s]
+    spin_speed: np.ndarray  # largest ball-spin speed of a ball defect [rad/s] (0: none)
+
+    @classmethod
+    def of(cls, cases, t_end: float) -> _KernelInputs:
+        cols = [_case_columns(c, t_end) for c in cases]
+        cols += [cols[-1]] * (-len(cols) % LANES)  # a short last group repeats its last case
+        P = np.ascontiguousarray(np.stack([c[0] for c in cols], axis=1))
+        ANG = np.ascontiguousarray(np.stack([c[1] for c in cols], axis=1))
+        n_knots = max(len(c[3]) for c in cols)
+        SPD = np.ascontiguousarray(np.stack([np.pad(c[3], (0, n_knots - len(c[3])), mode="edge") for c in cols], 1))
+        GE, GV = defects.stack([c[4] for c in cols], len(cols))
+        return cls(P, ANG, np.cos(ANG), np.sin(ANG), SPD, GE, GV, np.array([c[2] for c in cols]),
+                   max(1, max(c[5] for c in cols)), np.array([c[6] for c in cols]), np.array([c[7] for c in cols]))
+
+    def kernel(self):
+        """(P, CA, SA, SPD, GE, GV): the leading arguments of the right-hand side."""
+        return self.P, self.CA, self.SA, self.SPD, self.GE, self.GV
+
+    def lanes(self, g) -> _KernelInputs:
+        """The inputs of lanes ``g`` (an index array of LANES lanes)."""
+        pick = lambda x: np.ascontiguousarray(x[..., g])  # noqa: E731
+        return _KernelInputs(*(pick(x) for x in (self.P, self.ANG, self.CA, self.SA, self.SPD, self.GE, self.GV)),
+                             self.ball0[g], self.n_slot, self.rel_speed[g], self.spin_speed[g])
+
+    def start_state(self, k0, grid_dt: float) -> np.ndarray:
+        """States at rest in static equilibrium at grid index k0 per lane (see :func:`_static_start`)."""
+        t0 = k0 * grid_dt
+        phi0 = self.SPD[0] * t0  # the speed is constant before t = 0
+        return _static_start(self, self.ball0 + self.P[eq.OMEGA] * phi0, t0, phi0)
 
 
 @nb.njit(cache=True, nogil=True)
-def _equilibrium(P, CA, SA, ANG, Y, n_slot):
+def _equilibrium(P, CA, SA, SPD, GE, GV, Y, n_slot):
     """Static equilibrium of every lane, in place in Y (velocities zero, z = 0).
 
     Balls: for a given inner-race position each ball's radial force is monotone in its own u_j,
@@ -293,12 +392,13 @@ def _equilibrium(P, CA, SA, ANG, Y, n_slot):
     Jacobian, each residual evaluated with the balls in equilibrium.
     """
     ns, n = Y.shape
-    nv = (ns - 2) // 2
+    nv = (ns - eq.N_EXTRA) // 2
     nball = nv - 3
     dY = np.empty_like(Y)
     diag = np.empty((n_slot, eq.N_DIAG, n))
-    slot = np.zeros((n_slot, n), dtype=np.int64)
-    choose_slots(Y, P, ANG, slot)
+    W = np.empty((eq.N_W, nball, n))
+    slot = np.zeros((n_slot, 3, n), dtype=np.int64)
+    choose_slots(Y, P, CA, SA, GE, GV, slot)
     lo = np.empty((nball, n))
     hi = np.empty((nball, n))
     res = np.empty((2, n))
@@ -314,7 +414,7 @@ def _equilibrium(P, CA, SA, ANG, Y, n_slot):
             for j in range(nball):
                 for l in range(n):
                     Y[3 + j, l] = 0.5 * (lo[j, l] + hi[j, l])
-            eq.rhs(Y, P, CA, SA, slot, dY, diag)
+            eq.rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W)
             for j in range(nball):
                 for l in range(n):
                     if dY[nv + 3 + j, l] > 0.0:
@@ -324,7 +424,6 @@ def _equilibrium(P, CA, SA, ANG, Y, n_slot):
         for l in range(n):
             out[0, l] = dY[nv, l] / P[eq.IM_IN, l]
             out[1, l] = dY[nv + 1, l] / P[eq.IM_IN, l]
-
     eps = 1e-9
     moving = np.ones(n, dtype=np.bool_)  # a converged lane stops moving: no lane waits on another
     for _ in range(40):
@@ -374,7 +473,7 @@ def _error_scale(P, nb_):
     w = ERROR_WEIGHTS
     nv = 3 + nb_
     k_series = (P[eq.K_IN] ** (-2 / 3) + P[eq.K_OUT] ** (-2 / 3)) ** -1.5
-    delta = (5.0 * np.maximum(P[eq.LOAD], 10.0) / nb_ / k_series) ** (2 / 3)
+    delta = (5.0 * np.maximum(np.hypot(P[eq.LOAD_X], P[eq.LOAD_Y]), 10.0) / nb_ / k_series) ** (2 / 3)
     wr = np.sqrt(P[eq.K_R] * P[eq.IM_R])
     scale = np.ones((eq.n_states(nb_), P.shape[1]))
     scale[:nv] = w["pos"] * delta
@@ -382,6 +481,7 @@ def _error_scale(P, nb_):
     scale[nv + 3:2 * nv] = delta * 2 * math.pi * w["ball_vel_hz"]
     scale[2] = w["z"] * delta
     scale[nv + 2] = w["z"] * delta * wr
+    scale[2 * nv + 3] = 1.0 / np.maximum(P[eq.OMEGA], 1e-9)  # Phi: as the cage phasor, in radians of cage angle
     return scale
 
 
@@ -427,36 +527,35 @@ def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s, method):
     n_out = int(round(duration_s * fs_hz))
     if n_out < 1:
         raise ValueError(f"duration_s={duration_s!r} gives no sample at fs_hz={fs_hz!r}; need >= 1/fs_hz")
-    cols = [_case_columns(c) for c in cases]
-    cols += [cols[-1]] * (-n % LANES)
-    P = np.ascontiguousarray(np.stack([c[0] for c in cols], axis=1))
-    ANG = np.ascontiguousarray(np.stack([c[1] for c in cols], axis=1))
-    CA, SA = np.cos(ANG), np.sin(ANG)
-    n_slot = max(c[3] for c in cols)
     # Every per-case choice (start, step cap) is made per lane, so a case's result does not depend
     # on what else is in the batch; grid times are integers times grid_dt for the same reason.
     m = max(2, math.ceil(INTERNAL_RATE_HZ / fs_hz))
     grid_dt = 1.0 / (m * fs_hz)
     n_lead = max(64, math.ceil(1e-3 * fs_hz))  # output samples around the window for the AA filter
+    t_end = (n_out + n_lead) / fs_hz
+    ki = _KernelInputs.of(cases, t_end)
+    P = ki.P
     n_pre = np.ceil(_pre_roll_s(P, n_lead / fs_hz) * fs_hz).astype(np.int64)
     k0 = -n_pre * m
     k_first = int(k0.min())
-    t_end = (n_out + n_lead) / fs_hz
     n_grid = (n_out + n_lead) * m + 1 - k_first
-    Y0 = _static_start(P, CA, SA, ANG, np.array([c[2] for c in cols]) + P[eq.OMEGA] * k0 * grid_dt, n_slot)
+    Y0 = ki.start_state(k0, grid_dt)
     inv_scale = np.ascontiguousarray(1.0 / (tol * _error_scale(P, nb_)))
     nv = 3 + nb_
-    rows = [2, nv + 2, -1 - nv, -2 - nv] + (list(range(nv)) + [2 * nv, 2 * nv + 1] if traces else [])
-    max_ev = int((t_end - k_first * grid_dt) * P[eq.OMEGA].max() / (2 * math.pi) * nb_ * n_slot) + 2 * nb_ + 4
+    positions = list(range(nv)) + list(range(2 * nv, 2 * nv + eq.N_EXTRA))
+    rows = [2, nv + 2, -1 - nv, -2 - nv] + (positions if traces else [])
+    span_s = t_end - k_first * grid_dt
+    passes = ki.rel_speed * nb_ + np.abs(ki.spin_speed) / math.pi  # per second, all entries of a lane
+    max_ev = int(span_s * passes.max() / (2 * math.pi) * 1.5) + 4 * nb_ * max(1, ki.GE.shape[0]) + 4
     N = P.shape[1]
     out = np.zeros((N, 3, n_grid), dtype=np.float32)
     trace = np.zeros((N, len(rows) - 4, n_grid if traces else 0))
     ev = np.full((N, max_ev, N_EV), np.nan)
     n_ev = np.zeros(N, dtype=np.int64)
     stats = np.zeros((N, N_STAT))
-    top_speed = P[eq.OMEGA] * (1.0 + np.hypot(P[eq.RIP_S], P[eq.RIP_C]))
-    h_max = np.minimum(max_step_s, 0.5 * SLOT_MARGIN_RAD / np.maximum(top_speed, 1e-9))
-    arrays = (P, CA, SA, ANG, Y0, inv_scale, k0, k_first, t_end, h_max, H_MIN_S, grid_dt, n_slot,
+    # a ball must not cross a race defect's slot margin within one step
+    h_max = np.minimum(max_step_s, 0.5 * SLOT_MARGIN_RAD / np.maximum(ki.rel_speed, 1e-9))
+    arrays = (*ki.kernel(), Y0, inv_scale, k0, k_first, t_end, h_max, H_MIN_S, grid_dt, ki.n_slot,
               np.array(rows, dtype=np.int64), out, trace, ev, n_ev, stats)
     threads = nb.get_num_threads()
     if threads == 1:
@@ -479,78 +578,91 @@ def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s, method):
         st = {"accepted_steps": int(stats[i, ST_ACCEPTED]), "rejected_steps": int(stats[i, ST_REJECTED]),
               "mean_step_s": (t_end - k0[i] * grid_dt) / max(stats[i, ST_ACCEPTED], 1)}
         start = k0[i] - k_first
-        tr = _traces(trace[i, :, start:], P[:, i:i + 1], CA[:, i:i + 1], SA[:, i:i + 1], ANG[:, i:i + 1], n_slot,
-                     k0[i], grid_dt) if traces else None
+        tr = _traces(trace[i, :, start:], ki.lanes(np.full(LANES, i)), k0[i], grid_dt) if traces else None
         results.append(SimulationResult(
-            t=t, acceleration=acc[i], events=_events_frame(ev[i, :n_ev[i]], duration_s), fs_hz=fs_hz, case=case,
-            traces=tr, stats=st, _inner=_Decimated(out[i, 1:, span].copy(), m, n_lead, n_out)))
+            t=t, acceleration=acc[i], events=_events_frame(ev[i, :n_ev[i]], duration_s, ki.GE[:, :, i]),
+            fs_hz=fs_hz, case=case, traces=tr, stats=st,
+            _inner=_Decimated(out[i, 1:, span].copy(), m, n_lead, n_out)))
     return results
 
 
-def _static_start(P, CA, SA, ANG, theta0, n_slot):
-    """States at rest in static equilibrium with the cage at angle theta0 [rad] per lane."""
-    nb_ = CA.shape[0]
-    Y0 = np.zeros((eq.n_states(nb_), P.shape[1]))
-    Y0[2 * (3 + nb_)] = np.cos(theta0)
-    Y0[2 * (3 + nb_) + 1] = np.sin(theta0)
-    Y0[1] = -1e-6
-    for a in range(0, P.shape[1], LANES):  # the right-hand side works on LANES lanes at a time
-        g = np.minimum(np.arange(a, a + LANES), P.shape[1] - 1)  # a short last group repeats its case
+def _static_start(ki: _KernelInputs, theta0, t0, phi0):
+    """States at rest in static equilibrium with the cage at angle theta0 [rad], time t0 [s] and
+    speed phase phi0 [s] per lane."""
+    nb_ = ki.CA.shape[0]
+    nv = 3 + nb_
+    N = ki.P.shape[1]
+    Y0 = np.zeros((eq.n_states(nb_), N))
+    Y0[2 * nv], Y0[2 * nv + 1], Y0[2 * nv + 2], Y0[2 * nv + 3] = np.cos(theta0), np.sin(theta0), t0, phi0
+    w = np.hypot(ki.P[eq.LOAD_X], ki.P[eq.LOAD_Y])
+    # a first guess 1 um along the load
+    Y0[0] = np.where(w > 0, -1e-6 * ki.P[eq.LOAD_X] / np.maximum(w, 1e-300), 0.0)
+    Y0[1] = np.where(w > 0, -1e-6 * ki.P[eq.LOAD_Y] / np.maximum(w, 1e-300), -1e-6)
+    for a in range(0, N, LANES):  # the right-hand side works on LANES lanes at a time
+        g = np.minimum(np.arange(a, a + LANES), N - 1)
         Yg = np.ascontiguousarray(Y0[:, g])
-        _equilibrium(*(np.ascontiguousarray(x[:, g]) for x in (P, CA, SA, ANG)), Yg, n_slot)
-        Y0[:, a:a + LANES] = Yg[:, :min(LANES, P.shape[1] - a)]
+        _equilibrium(*ki.lanes(g).kernel(), Yg, ki.n_slot)
+        Y0[:, a:a + LANES] = Yg[:, :min(LANES, N - a)]
     return Y0
 
 
-def _events_frame(rec: np.ndarray, duration_s: float) -> pd.DataFrame:
+def _events_frame(rec: np.ndarray, duration_s: float, ge: np.ndarray) -> pd.DataFrame:
+    """The pass records of one case as a frame, each entry mapped to its defect and race."""
     df = pd.DataFrame(rec[:, _EV_COLS], columns=EVENT_COLUMNS)
+    entry = rec[:, EV_ENTRY_INDEX].astype(np.int64)
     df["ball"] = df["ball"].astype(np.int64)
+    df.insert(1, "defect", ge[entry, eq.GE_DEFECT].astype(np.int64))
+    df.insert(2, "race", [defects.RACE[int(k)] for k in ge[entry, eq.GE_KIND]])
     starts = df["t_entry"].fillna(-np.inf)
     ends = df["t_exit"].fillna(np.inf)
     keep = (ends >= 0.0) & (starts < duration_s)
     return df[keep].sort_values(["t_entry", "ball"], na_position="first").reset_index(drop=True)
 
 
-def _traces(pos, P, CA, SA, ANG, n_slot, k_start, grid_dt):
-    """Ball radii and contact forces on the internal grid, from the dense positions (one case)."""
-    nv = pos.shape[0] - 2
+def _traces(pos, ki: _KernelInputs, k_start, grid_dt):
+    """Ball radii and contact forces on the internal grid, from the dense positions (one case, whose
+    inputs ``ki`` repeats on every lane)."""
+    nv = pos.shape[0] - eq.N_EXTRA
     nb_ = nv - 3
     n = pos.shape[1]
-    Y = np.zeros((2 * nv + 2, n))
+    Y = np.zeros((2 * nv + eq.N_EXTRA, n))
     Y[:nv] = pos[:nv]
     Y[2 * nv:] = pos[nv:]
-    rep = lambda a: np.ascontiguousarray(np.repeat(a, LANES, axis=1))  # noqa: E731
-    Pn, CAn, SAn, ANGn = rep(P), rep(CA), rep(SA), rep(ANG)
-    slot = np.zeros((n_slot, n), dtype=np.int64)
+    n_slot = ki.n_slot
+    slot = np.zeros((n_slot, 3, n), dtype=np.int64)
     diag = np.empty((n_slot, eq.N_DIAG, n))
+    keep = np.empty((2, nb_, n))  # raceway contacts a defect left in place (inner, outer)
     dY = np.empty((Y.shape[0], LANES))
+    W = np.empty((eq.N_W, nb_, LANES))
     for a in range(0, n, LANES):  # the right-hand side works on LANES samples at a time
         k = min(LANES, n - a)
         Yb = np.zeros((Y.shape[0], LANES))
         Yb[:, :k] = Y[:, a:a + k]
-        Yb[2 * nv:, k:] = 1.0  # padding: any valid ball direction
-        sb = np.zeros((n_slot, LANES), dtype=np.int64)
+        Yb[2 * nv:2 * nv + 2, k:] = 1.0  # padding: any valid ball direction
+        sb = np.zeros((n_slot, 3, LANES), dtype=np.int64)
         db = np.empty((n_slot, eq.N_DIAG, LANES))
-        choose_slots(Yb, Pn, ANGn, sb)
-        eq.rhs(Yb, Pn, CAn, SAn, sb, dY, db)
-        slot[:, a:a + k], diag[:, :, a:a + k] = sb[:, :k], db[:, :, :k]
+        choose_slots(Yb, ki.P, ki.CA, ki.SA, ki.GE, ki.GV, sb)
+        eq.rhs(Yb, *ki.kernel(), sb, dY, db, W)
+        slot[:, :, a:a + k], diag[:, :, a:a + k] = sb[:, :, :k], db[:, :, :k]
+        keep[:, :, a:a + k] = W[eq.W_MIN:eq.W_MOUT + 1, :, :k]
     d_in = np.empty((nb_, n))
     d_out = np.empty((nb_, n))
-    eq.ball_deflections(Y, np.repeat(P, n, axis=1), np.repeat(CA, n, axis=1), np.repeat(SA, n, axis=1),
-                        d_in, d_out)
-    k_in, k_out, k_edge = P[eq.K_IN, 0], P[eq.K_OUT, 0], P[eq.K_EDGE, 0]
+    rep = lambda x: np.ascontiguousarray(np.repeat(x[..., :1], n, axis=-1))  # noqa: E731
+    eq.ball_deflections(Y, rep(ki.P), rep(ki.CA), rep(ki.SA), d_in, d_out)
+    k_in, k_out = ki.P[eq.K_IN, 0], ki.P[eq.K_OUT, 0]
     hz = lambda k, d: k * np.maximum(d, 0.0) ** 1.5  # noqa: E731
-    q_en = np.zeros((nb_, n))
-    q_ex = np.zeros((nb_, n))
+    q = {"q_inner": hz(k_in, d_in) * keep[0], "q_surface": hz(k_out, d_out) * keep[1],
+         "q_entry_edge": np.zeros((nb_, n)), "q_exit_edge": np.zeros((nb_, n))}
     cols = np.arange(n)
     for k in range(n_slot):
-        q_en[slot[k], cols] = hz(k_edge, diag[k, eq.D_EN])
-        q_ex[slot[k], cols] = hz(k_edge, diag[k, eq.D_EX])
-    return {
-        "t": (k_start + np.arange(n)) * grid_dt,
-        "rho_m": P[eq.RHO_NOM, 0] + pos[3:nv],
-        "x_in_m": pos[0], "y_in_m": pos[1],
-        "q_inner": hz(k_in, d_in),
-        "q_surface": hz(k_out, d_out),
-        "q_entry_edge": q_en, "q_exit_edge": q_ex,
-    }
+        used = slot[k, 2] > 0
+        j, c = slot[k, 0][used], cols[used]
+        kind = ki.GE[slot[k, 1][used], eq.GE_KIND, 0]
+        bottom = "q_surface", "q_inner"
+        for name, row in (("q_entry_edge", eq.Q_EN), ("q_exit_edge", eq.Q_EX)):
+            np.add.at(q[name], (j, c), diag[k, row][used])
+        outer = (kind == eq.KIND_OUTER) | (kind == eq.KIND_BALL_OUT)
+        for race, mask in zip(bottom, (outer, ~outer), strict=True):
+            np.add.at(q[race], (j[mask], c[mask]), diag[k, eq.Q_BOT][used][mask])
+    return {"t": (k_start + np.arange(n)) * grid_dt, "rho_m": ki.P[eq.RHO_NOM, 0] + pos[3:nv],
+            "x_in_m": pos[0], "y_in_m": pos[1], **q}

@@ -26,6 +26,7 @@ import pandas as pd
 from spallsim.datasets import markdown_table, write_text_atomic
 from spallsim.gen import Bearing, Case, Operating, OuterRaceDefect, SensorParams, measure, simulate_batch
 from spallsim.gen.corpus import shard_row
+from spallsim.gen.simulation import EVENT_COLUMNS
 from spallsim.models import timing, timing_rule
 
 BEARING = "6205"
@@ -99,8 +100,7 @@ def sweep_rows(lengths_mm=LENGTHS_MM, rpms=RPMS, loads_n=LOADS_N, depth_mm=DEPTH
 
 def _passes(row) -> pd.DataFrame:
     """The row's complete ground-truth passes (entry and exit inside the window)."""
-    ev = pd.DataFrame(row["events"], columns=["ball", "t_entry", "t_liftoff", "t_bottom", "t_exit_impact",
-                                              "t_exit"]).astype(float)
+    ev = pd.DataFrame(row["events"], columns=EVENT_COLUMNS).astype(float)
     return ev.dropna(subset=["t_entry", "t_exit"])
 
 
