@@ -595,9 +595,10 @@ def _static_start(ki: _KernelInputs, theta0, t0, phi0):
     Y0 = np.zeros((eq.n_states(nb_), N))
     Y0[2 * nv], Y0[2 * nv + 1], Y0[2 * nv + 2], Y0[2 * nv + 3] = np.cos(theta0), np.sin(theta0), t0, phi0
     w = np.hypot(ki.P[eq.LOAD_X], ki.P[eq.LOAD_Y])
-    # a first guess 1 um along the load
-    Y0[0] = np.where(w > 0, -1e-6 * ki.P[eq.LOAD_X] / np.maximum(w, 1e-300), 0.0)
-    Y0[1] = np.where(w > 0, -1e-6 * ki.P[eq.LOAD_Y] / np.maximum(w, 1e-300), -1e-6)
+    # a first guess 1 um beyond the clearance along the load, where some balls already bear
+    guess = ki.P[eq.R_O] - ki.P[eq.R_I] - 2 * ki.P[eq.R_B] + 1e-6
+    Y0[0] = np.where(w > 0, -guess * ki.P[eq.LOAD_X] / np.maximum(w, 1e-300), 0.0)
+    Y0[1] = np.where(w > 0, -guess * ki.P[eq.LOAD_Y] / np.maximum(w, 1e-300), -guess)
     for a in range(0, N, LANES):  # the right-hand side works on LANES lanes at a time
         g = np.minimum(np.arange(a, a + LANES), N - 1)
         Yg = np.ascontiguousarray(Y0[:, g])
