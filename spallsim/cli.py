@@ -80,7 +80,8 @@ def _build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", type=Path, required=True, help="report folder")
     bench_cli.add_parser(sub)
     rep = sub.add_parser("reproduce", help="reproduce a published result")
-    rep.add_argument("target", choices=["paper"], help="paper: Moazen-Ahmadi & Howard (2013), Figs. 5 and 7")
+    rep.add_argument("target", choices=["paper", "faults"],
+                     help="paper: Moazen-Ahmadi & Howard (2013), Figs. 5 and 7; faults: one figure per fault type")
     rep.add_argument("--out", type=Path, required=True, help="output folder")
     return parser
 
@@ -256,6 +257,12 @@ def _bench(args) -> None:
 
 
 def _reproduce(args) -> None:
+    if args.target == "faults":
+        out = reproduce.reproduce_faults(args.out)
+        for fault, lines in out["lines"].items():
+            print(f"{fault}: " + ", ".join(f"{k} {v:.1f} dB" for k, v in lines.items()))
+        print("wrote " + ", ".join(out["files"]))
+        return
     for line in reproduce.summary(reproduce.reproduce_paper(args.out)):
         print(line)
 

@@ -1,7 +1,9 @@
-"""Reproduce the paper's Figures 5 and 7 and its eq. 17 numbers (Moazen-Ahmadi & Howard 2013).
+"""Reproduce the paper's Figures 5 and 7 and its eq. 17 numbers (Moazen-Ahmadi & Howard 2013), and show
+each fault type's signature.
 
 :func:`reproduce_paper` simulates the paper's two defects, zooms on the first complete ball pass of
-each, draws the figures and writes a Markdown table of the key numbers. The figure code needs
+each, draws the figures and writes a Markdown table of the key numbers. :func:`reproduce_faults`
+draws one figure per fault type (waveform, squared envelope spectrum with the fault orders). The figure code needs
 matplotlib (the optional ``plot`` extra); it is imported inside the functions and always drawn on the
 Agg canvas, so nothing here touches pyplot's global state or needs a display.
 """
@@ -12,10 +14,12 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
-from spallsim.datasets import atomic_output, write_text_atomic
-from spallsim.gen import Bearing, Case, Operating, OuterRaceDefect, simulate_batch
+from spallsim.datasets import atomic_output, markdown_table, write_text_atomic
+from spallsim.gen import BallDefect, Bearing, Case, InnerRaceDefect, Operating, OuterRaceDefect, simulate_batch
 from spallsim.models import eq17_length_mm
+from spallsim.models.spectra import line_to_background_db, squared_envelope_spectrum
 
 PAPER_BEARING = "6205"
 PAPER_OPERATING = Operating(rpm=1200.0, load_n=1000.0)
@@ -463,3 +467,94 @@ def reproduce_paper(out_dir) -> dict:
               wideband=wide2)
     write_text_atomic(files[2], paper_table(a1, a2, PAPER_FS_HZ))
     return {"case1": a1, "case2": a2, "files": [str(f) for f in files]}
+
+
+# --- one figure per fault type ---------------------------------------------------------------------
+FAULTS_FS_HZ = 96000.0  # the 30 kHz resonance inside the band
+FAULTS_BAND_HZ = (20e3, 40e3)
+FAULTS_DURATION_S = 1.0
+
+
+def fault_cases() -> dict:
+    """The fault types beside each other: a 6205 at 1200 rpm and 1 kN, 1 x 0.2 mm defects."""
+    b = Bearing.from_catalog(PAPER_BEARING)
+    defects = {"outer_race": OuterRaceDefect(1.0, 0.2), "inner_race": InnerRaceDefect(1.0, 0.2),
+               "ball": BallDefect(1.0, 0.2), "multiple": (OuterRaceDefect(1.0, 0.2), InnerRaceDefect(0.8, 0.15, 90.0))}
+    return {k: Case(b, d, PAPER_OPERATING, ball0_angle_deg=0.0) for k, d in defects.items()}
+
+
+def fault_lines(bearing, rpm: float) -> dict:
+    """The lines each fault type should show in the squared envelope spectrum [Hz]: its fault
+    frequency and the sidebands of its modulation."""
+    ff = bearing.fault_frequencies(rpm)
+    return {"BPFO": ff.bpfo_hz, "BPFI": ff.bpfi_hz, "BPFI - f_r": ff.bpfi_hz - ff.shaft_hz,
+            "BPFI + f_r": ff.bpfi_hz + ff.shaft_hz, "2 BSF": 2 * ff.bsf_hz, "2 BSF - FTF": 2 * ff.bsf_hz - ff.ftf_hz,
+            "2 BSF + FTF": 2 * ff.bsf_hz + ff.ftf_hz}
+
+
+def plot_fault(result, path) -> None:
+    """Waveform with the passes marked (entries by race), and the squared envelope spectrum against
+    shaft order with the fault orders marked."""
+    b, rpm = result.case.bearing, result.case.operating.rpm
+    fr = b.fault_frequencies(rpm).shaft_hz
+    f, s = squared_envelope_spectrum(result.acceleration, result.fs_hz, band_hz=FAULTS_BAND_HZ)
+    fig = new_figure(figsize=(10, 6.5))
+    ax_t, ax_f = fig.subplots(2, 1)
+    show = result.t < 0.1
+    ax_t.plot(result.t[show] * 1e3, result.acceleration[show], color="k", lw=0.5)
+    for race, colour in (("outer", "tab:red"), ("inner", "tab:blue")):
+        t = result.events.loc[result.events["race"] == race, "t_exit_impact"].dropna().to_numpy()
+        t = t[t < 0.1]
+        ax_t.vlines(t * 1e3, 0, 1, transform=ax_t.get_xaxis_transform(), colors=colour, lw=0.8, ls="--",
+                    label=f"exit impact, {race} race ({t.size})")
+    ax_t.set_xlabel("time [ms]")
+    ax_t.set_ylabel("acceleration [m/s$^2$]")
+    ax_t.legend(loc="upper right", fontsize=8)
+    ax_t.set_title(result.case.describe(), fontsize=9)
+    keep = (f > 0) & (f < 12 * fr)
+    ax_f.plot(f[keep] / fr, s[keep], color="k", lw=0.7)
+    orders = b.fault_frequencies(rpm).orders()
+    for (name, order), colour in zip((("BPFO", orders["bpfo"]), ("BPFI", orders["bpfi"]),
+                                      ("2 BSF", 2 * orders["bsf"]), ("FTF", orders["ftf"])),
+                                     ("tab:red", "tab:blue", "tab:green", "tab:purple"), strict=True):
+        ax_f.axvline(order, color=colour, lw=0.8, ls=":", label=f"{name} {order:.3f}")
+    ax_f.set_xlabel(f"order of the shaft speed ({fr:g} Hz)")
+    ax_f.set_ylabel(f"squared envelope, {FAULTS_BAND_HZ[0] / 1e3:g}-{FAULTS_BAND_HZ[1] / 1e3:g} kHz")
+    ax_f.legend(loc="upper right", fontsize=8)
+    save_figure(fig, path)
+
+
+def reproduce_faults(out_dir) -> dict:
+    """Simulate each fault type for 1 s and write ``{fault}.png`` and ``faults_table.md``: the height
+    of each expected envelope line over its local background [dB].
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        Output folder; created if missing (its parent must exist).
+
+    Returns
+    -------
+    dict
+        ``lines``: {fault: {line: dB}}; ``files``: the paths written.
+    """
+    out = check_out_dir(out_dir)
+    check_plotting()
+    cases = fault_cases()
+    results = dict(zip(cases, simulate_batch(list(cases.values()), FAULTS_DURATION_S, FAULTS_FS_HZ), strict=True))
+    out.mkdir(exist_ok=True)
+    lines, files = {}, []
+    for name, r in results.items():
+        f, s = squared_envelope_spectrum(r.acceleration, r.fs_hz, band_hz=FAULTS_BAND_HZ)
+        lines[name] = {k: line_to_background_db(f, s, v, 0.6)
+                       for k, v in fault_lines(r.case.bearing, r.case.operating.rpm).items()}
+        files.append(out / f"{name}.png")
+        plot_fault(r, files[-1])
+    table = ["# Squared envelope lines of each fault type", "",
+             f"6205, {PAPER_OPERATING.rpm:g} rpm, {PAPER_OPERATING.load_n:g} N, {FAULTS_DURATION_S:g} s at "
+             f"{FAULTS_FS_HZ / 1e3:g} kHz, band {FAULTS_BAND_HZ[0] / 1e3:g}-{FAULTS_BAND_HZ[1] / 1e3:g} kHz: "
+             "line height over the median of +-10 % around it [dB].", "",
+             markdown_table(pd.DataFrame(lines).T.round(1).rename_axis("fault").reset_index())]
+    files.append(out / "faults_table.md")
+    write_text_atomic(files[-1], "\n".join(table) + "\n")
+    return {"lines": lines, "files": [str(p) for p in files]}

@@ -103,3 +103,18 @@ def test_reproduce_paper(capsys, tmp_path):
     table = (out / "paper_table.md").read_text()
     assert f"| {t_i} | 23 |" in table
     assert 20 <= float(t_i) <= 27  # MODEL.md case 1: about 23 samples at 48 kHz
+
+
+def test_reproduce_faults_shows_each_fault_types_line(capsys, tmp_path):
+    out = tmp_path / "faults"
+    assert main(["reproduce", "faults", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["ball.png", "faults_table.md", "inner_race.png",
+                                                     "multiple.png", "outer_race.png"]
+    rows = {r.split("|")[1].strip(): [float(x) for x in r.split("|")[2:-1]]
+            for r in (out / "faults_table.md").read_text().splitlines() if r.startswith("| ") and "fault" not in r}
+    # columns: BPFO, BPFI, BPFI -+ f_r, 2 BSF, 2 BSF -+ FTF
+    assert rows["outer_race"][0] > 15 and max(rows["outer_race"][1:]) < 6
+    assert min(rows["inner_race"][1:4]) > 12 and rows["inner_race"][0] < 6
+    assert min(rows["ball"][4:]) > 10 and max(rows["ball"][:2]) < 6
+    assert rows["multiple"][0] > 12 and rows["multiple"][1] > 12
+    assert "inner_race: BPFO" in capsys.readouterr().out
