@@ -55,7 +55,7 @@ N_EXTRA = 4  # state rows after the velocities: cage phasor, tau, Phi
 
 # Defect entries GE[entry, field, lane]. A ball defect is two entries, one per race it strikes.
 KIND_NONE, KIND_OUTER, KIND_INNER, KIND_BALL_OUT, KIND_BALL_IN = 0, 1, 2, 3, 4
-# GE_SLOT0 and GE_NSLOT: the entry's slots (see spallsim.gen.integrate.choose_slots).
+# GE_SLOT0 and GE_NSLOT: the entry's slots (see spallsim.gen.integrate.update_slots).
 # GE_E0C .. GE_E1S: directions of the first and last vertex in the body frame (for the fixed outer
 # race: in space), for a quick test of whether a contact direction lies inside the span.
 GE_KIND, GE_BALL, GE_C0, GE_S0, GE_PHI0, GE_RATE, GE_SIGN, GE_NV, GE_K, GE_RQ, GE_DEFECT, GE_SLOT0, GE_NSLOT = range(13)
@@ -165,7 +165,7 @@ def _vertex(bc, bs, r, ox, oy, cr, sr):
 @nb.njit(**JIT)
 def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
     """Contacts of every active slot's ball with its defect entry (see
-    :func:`spallsim.gen.integrate.choose_slots`): forces into W and the inner race's rows of dY,
+    :func:`spallsim.gen.integrate.update_slots`): forces into W and the inner race's rows of dY,
     diagnostics into diag.
 
     A function of its own, called once per right-hand side (inlined into it, its scalar code slowed

@@ -38,7 +38,6 @@ from spallsim.gen.equations import (
     K_R,
     KIND_BALL_IN,
     KIND_BALL_OUT,
-    KIND_INNER,
     KIND_NONE,
     KIND_OUTER,
     LANES,
@@ -100,114 +99,80 @@ SLOT_MARGIN_RAD = 0.02  # a ball this close before the entry edge already gets e
 
 
 @nb.njit(inline="always", fastmath=True)
-def _near(sign, e0c, e0s, e1c, e1s, c, s, sin_margin):
-    """Whether direction (c, s) lies within the margin of the span from (e0c, e0s) to (e1c, e1s)."""
-    return ((sign * (e0c * s - e0s * c) > -sin_margin) & (sign * (c * e1s - s * e1c) > -sin_margin)
-            & (c * e0c + s * e0s > 0.0))
+def _turned(kind, phi0, rate, phase, c, s, e0c, e0s):
+    """A direction (e0c, e0s) of a defect's body frame in space (see :func:`body_frame`)."""
+    if kind == KIND_OUTER:  # stored in space already
+        return e0c, e0s
+    cr, sr = body_frame(kind, 1.0, 0.0, phi0, rate, phase, c, s)
+    return cr * e0c - sr * e0s, sr * e0c + cr * e0s
 
 
 @nb.njit(**JIT)
-def _fill_slots(Y, CA, SA, GE, slot, e, l, first):
-    """Entry e's slots: ``first``, the ball that entered last (or is about to), then the balls ahead of
-    it in the direction of travel over the defect; each active while its contact direction lies
-    within SLOT_MARGIN_RAD of the span. The ball's cage direction stands in for the contact direction
-    (they differ by the inner race's offset over its radius, ~1e-4 rad, well inside the margin).
+def update_slots(Y, CA, SA, GE, slot, search):
+    """(ball, entry, active) triples of the balls that may touch a defect during the next step.
 
-    Not inlined, and its helpers take scalars: numba's reference counts on the array arguments of
-    inlined functions cost more than the work (see :func:`spallsim.gen.equations.body_frame`).
-    """
-    nball = CA.shape[0]
-    ic = Y.shape[0] - N_EXTRA
-    sin_margin = math.sin(SLOT_MARGIN_RAD)
-    kind = GE[e, GE_KIND, l]
-    sign = GE[e, GE_SIGN, l]
-    a = int(GE[e, GE_SLOT0, l])
-    for k in range(int(GE[e, GE_NSLOT, l])):
-        j = (first + int(sign) * k) % nball
-        c = Y[ic, l] * CA[j, l] - Y[ic + 1, l] * SA[j, l]
-        s = Y[ic + 1, l] * CA[j, l] + Y[ic, l] * SA[j, l]
-        e0c, e0s, e1c, e1s = GE[e, GE_E0C, l], GE[e, GE_E0S, l], GE[e, GE_E1C, l], GE[e, GE_E1S, l]
-        if kind != KIND_OUTER:
-            cr, sr = body_frame(kind, 1.0, 0.0, GE[e, GE_PHI0, l], GE[e, GE_RATE, l], Y[ic + 3, l], c, s)
-            e0c, e0s = cr * e0c - sr * e0s, sr * e0c + cr * e0s
-            e1c, e1s = cr * e1c - sr * e1s, sr * e1c + cr * e1s
-        if kind == KIND_BALL_IN:  # the inner contact faces the other way
-            c = -c
-            s = -s
-        slot[a + k, 0, l] = j
-        slot[a + k, 1, l] = e
-        slot[a + k, 2, l] = _near(sign, e0c, e0s, e1c, e1s, c, s, sin_margin)
-
-
-@nb.njit(**JIT)
-def choose_slots(Y, P, CA, SA, GE, GV, slot):
-    """(ball, entry, active) triples of the balls that may touch a defect (see :func:`rhs`).
-
-    A ball defect's entry holds its ball. A race defect's entry holds consecutive balls from the one
-    whose direction entered its span most recently, or comes within SLOT_MARGIN_RAD of entering.
+    A ball defect's entry holds its ball. A race defect's entry holds consecutive balls, from the one
+    whose direction entered its span most recently or comes within SLOT_MARGIN_RAD of entering, on
+    in the direction of travel over the defect: with ``search`` that ball is found among all, else
+    the slots move on by one ball when the next comes within the margin (consecutive steps).
     A slot is active while its contact direction lies within SLOT_MARGIN_RAD of the span: the step
     size keeps a direction from crossing the margin within one step, so an inactive slot cannot touch
     its defect during the step, and an active one is evaluated at least one step before it enters.
-    Unused slots get entry -1.
+    The ball's cage direction stands in for the contact direction (they differ by the inner race's
+    offset over its radius, ~1e-4 rad, well inside the margin). Unused slots get entry -1.
+
+    One body without calls: numba's reference counts on the array arguments of called functions
+    cost more than the work (see :func:`spallsim.gen.equations.body_frame`).
     """
     nball = CA.shape[0]
     ic = Y.shape[0] - N_EXTRA
-    for l in range(Y.shape[1]):
-        for k in range(slot.shape[0]):
-            slot[k, 0, l] = 0
-            slot[k, 1, l] = -1
-            slot[k, 2, l] = 0
-        for e in range(GE.shape[0]):
-            kind = GE[e, GE_KIND, l]
-            if kind == KIND_NONE:
-                continue
-            if kind >= KIND_BALL_OUT:
-                _fill_slots(Y, CA, SA, GE, slot, e, l, int(GE[e, GE_BALL, l]))
-                continue
-            ec, es = GE[e, GE_E0C, l], GE[e, GE_E0S, l]
-            if kind != KIND_OUTER:
-                cr, sr = body_frame(kind, 1.0, 0.0, GE[e, GE_PHI0, l], GE[e, GE_RATE, l], Y[Y.shape[0] - 1, l],
-                                    1.0, 0.0)
-                ec, es = cr * ec - sr * es, sr * ec + cr * es
-            sign = GE[e, GE_SIGN, l]
-            best = 0
-            best_rel = 1e9
-            for j in range(nball):
-                c = Y[ic, l] * CA[j, l] - Y[ic + 1, l] * SA[j, l]
-                s = Y[ic + 1, l] * CA[j, l] + Y[ic, l] * SA[j, l]
-                rel = (sign * math.atan2(ec * s - es * c, ec * c + es * s) + SLOT_MARGIN_RAD) % (2.0 * math.pi)
-                if rel < best_rel:
-                    best_rel = rel
-                    best = j
-            _fill_slots(Y, CA, SA, GE, slot, e, l, best)
-
-
-@nb.njit(**JIT)
-def advance_slots(Y, P, CA, SA, GE, GV, slot):
-    """Move a race entry's slots on by one ball when the next ball comes within SLOT_MARGIN_RAD of
-    its entry edge, and update every slot's activity: the cheap form of :func:`choose_slots` for
-    consecutive steps."""
-    nball = CA.shape[0]
-    ic = Y.shape[0] - N_EXTRA
     sin_margin = math.sin(SLOT_MARGIN_RAD)
-    for l in range(LANES):
+    for l in range(Y.shape[1]):
+        if search:
+            for k in range(slot.shape[0]):
+                slot[k, 0, l] = 0
+                slot[k, 1, l] = -1
+                slot[k, 2, l] = 0
         for e in range(GE.shape[0]):
             kind = GE[e, GE_KIND, l]
             if kind == KIND_NONE:
                 continue
-            first = slot[int(GE[e, GE_SLOT0, l]), 0, l]
-            if kind < KIND_BALL_OUT:
-                sign = int(GE[e, GE_SIGN, l])
-                j = (first - sign) % nball
+            sign = GE[e, GE_SIGN, l]
+            phi0, rate, phase = GE[e, GE_PHI0, l], GE[e, GE_RATE, l], Y[ic + 3, l]
+            a = int(GE[e, GE_SLOT0, l])
+            first = slot[a, 0, l]
+            if kind >= KIND_BALL_OUT:
+                first = int(GE[e, GE_BALL, l])
+            elif search:
+                ec, es = _turned(kind, phi0, rate, phase, 1.0, 0.0, GE[e, GE_E0C, l], GE[e, GE_E0S, l])
+                best_rel = 1e9
+                for j in range(nball):
+                    c = Y[ic, l] * CA[j, l] - Y[ic + 1, l] * SA[j, l]
+                    s = Y[ic + 1, l] * CA[j, l] + Y[ic, l] * SA[j, l]
+                    rel = (sign * math.atan2(ec * s - es * c, ec * c + es * s) + SLOT_MARGIN_RAD) % (2.0 * math.pi)
+                    if rel < best_rel:
+                        best_rel = rel
+                        first = j
+            else:
+                j = (first - int(sign)) % nball
                 c = Y[ic, l] * CA[j, l] - Y[ic + 1, l] * SA[j, l]
                 s = Y[ic + 1, l] * CA[j, l] + Y[ic, l] * SA[j, l]
-                ec, es = GE[e, GE_E0C, l], GE[e, GE_E0S, l]
-                if kind == KIND_INNER:
-                    cr, sr = body_frame(kind, 1.0, 0.0, GE[e, GE_PHI0, l], GE[e, GE_RATE, l], Y[ic + 3, l], c, s)
-                    ec, es = cr * ec - sr * es, sr * ec + cr * es
+                ec, es = _turned(kind, phi0, rate, phase, c, s, GE[e, GE_E0C, l], GE[e, GE_E0S, l])
                 if (sign * (ec * s - es * c) > -sin_margin) & (ec * c + es * s > 0.0):
                     first = j
-            _fill_slots(Y, CA, SA, GE, slot, e, l, first)
+            for k in range(int(GE[e, GE_NSLOT, l])):
+                j = (first + int(sign) * k) % nball
+                c = Y[ic, l] * CA[j, l] - Y[ic + 1, l] * SA[j, l]
+                s = Y[ic + 1, l] * CA[j, l] + Y[ic, l] * SA[j, l]
+                e0c, e0s = _turned(kind, phi0, rate, phase, c, s, GE[e, GE_E0C, l], GE[e, GE_E0S, l])
+                e1c, e1s = _turned(kind, phi0, rate, phase, c, s, GE[e, GE_E1C, l], GE[e, GE_E1S, l])
+                if kind == KIND_BALL_IN:  # the inner contact faces the other way
+                    c = -c
+                    s = -s
+                slot[a + k, 0, l] = j
+                slot[a + k, 1, l] = e
+                slot[a + k, 2, l] = ((sign * (e0c * s - e0s * c) > -sin_margin)
+                                     & (sign * (c * e1s - s * e1c) > -sin_margin) & (c * e0c + s * e0s > 0.0))
 
 
 @nb.njit(**JIT)
@@ -344,7 +309,7 @@ def integrate_group(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h
     grid_dt : float
         Spacing of the output grid [s].
     n_slot : int
-        Defect slots per lane (see :func:`choose_slots`).
+        Defect slots per lane (see :func:`update_slots`).
     dense_rows : ndarray of int64
         State rows sampled on the grid, a negative entry -1 - r meaning the time derivative of row
         r. The first four must be z, z', x_in'', y_in'' (rows 2, nv + 2, -1 - nv, -2 - nv).
@@ -393,7 +358,7 @@ def integrate_group(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h
     rc = np.empty((dense_rows.shape[0], 5))
     val = np.empty(dense_rows.shape[0])
 
-    choose_slots(Y, P, CA, SA, GE, GV, slot)
+    update_slots(Y, CA, SA, GE, slot, True)
     rhs(Y, P, CA, SA, SPD, GE, GV, slot, K[0], diag, W)
     for l in range(L):
         for k in range(n_slot):
@@ -418,7 +383,7 @@ def integrate_group(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h
             n_active += active[l]
         if n_active == 0:
             break
-        advance_slots(Y, P, CA, SA, GE, GV, slot)
+        update_slots(Y, CA, SA, GE, slot, False)
         for s in range(n_inner):
             _stage(Y, K, tab, s, hs, Yt)
             rhs(Yt, P, CA, SA, SPD, GE, GV, slot, K[s + 1], diag, W)

@@ -36,9 +36,9 @@ from spallsim.gen.integrate import (
     ST_FAIL_T,
     ST_FAILED,
     ST_REJECTED,
-    choose_slots,
     integrate_batch,
     integrate_serial,
+    update_slots,
 )
 from spallsim.gen.parameters import BallDefect, Dynamics, InnerRaceDefect, Operating, OuterRaceDefect, SpeedProfile
 
@@ -398,7 +398,7 @@ def _equilibrium(P, CA, SA, SPD, GE, GV, Y, n_slot):
     diag = np.empty((n_slot, eq.N_DIAG, n))
     W = np.empty((eq.N_W, nball, n))
     slot = np.zeros((n_slot, 3, n), dtype=np.int64)
-    choose_slots(Y, P, CA, SA, GE, GV, slot)
+    update_slots(Y, CA, SA, GE, slot, True)
     lo = np.empty((nball, n))
     hi = np.empty((nball, n))
     res = np.empty((2, n))
@@ -642,7 +642,7 @@ def _traces(pos, ki: _KernelInputs, k_start, grid_dt):
         Yb[2 * nv:2 * nv + 2, k:] = 1.0  # padding: any valid ball direction
         sb = np.zeros((n_slot, 3, LANES), dtype=np.int64)
         db = np.empty((n_slot, eq.N_DIAG, LANES))
-        choose_slots(Yb, ki.P, ki.CA, ki.SA, ki.GE, ki.GV, sb)
+        update_slots(Yb, ki.CA, ki.SA, ki.GE, sb, True)
         eq.rhs(Yb, *ki.kernel(), sb, dY, db, W)
         slot[:, :, a:a + k], diag[:, :, a:a + k] = sb[:, :, :k], db[:, :, :k]
         keep[:, :, a:a + k] = W[eq.W_MIN:eq.W_MOUT + 1, :, :k]
