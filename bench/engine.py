@@ -6,7 +6,8 @@ The standard case is a 6205 with a 1.1 x 0.25 mm outer-race defect at 1200 rpm a
 at 48 kHz in 1 s windows; the batch varies defect, speed and load around it. In the same run a
 sample of the windows goes through ``scipy.integrate.solve_ivp(method="RK45", rtol=1e-6)`` with the
 engine's own right-hand side (atol set from the same physical state scales), timed on a piece of
-each window and scaled to the window. The last line is
+each window and scaled to the window. The same batch with inner-race, ball and multiple defects is timed
+against it. The last line is
 ``signal_s_per_core_s=<x> rel_error=<e> speedup_vs_solve_ivp=<r>``.
 """
 
@@ -20,7 +21,16 @@ import numba
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from spallsim.gen import Bearing, Case, Operating, OuterRaceDefect, simulate, simulate_batch
+from spallsim.gen import (
+    BallDefect,
+    Bearing,
+    Case,
+    InnerRaceDefect,
+    Operating,
+    OuterRaceDefect,
+    simulate,
+    simulate_batch,
+)
 from spallsim.gen import equations as eq
 from spallsim.gen import integrate as ig
 from spallsim.gen import simulation as sim
@@ -38,6 +48,25 @@ def batch_cases(n: int, seed: int = 0) -> list[Case]:
         cases.append(Case(B, OuterRaceDefect(rng.uniform(0.3, 3.0), rng.uniform(0.1, 0.3)),
                           Operating(rng.uniform(900, 1800), rng.uniform(500, 2000))))
     return cases
+
+
+def as_fault(cases, kind: str) -> list[Case]:
+    """The same batch with each defect moved to another component (same length and depth)."""
+    def moved(c):
+        d = c.defect
+        inner, ball = InnerRaceDefect(d.length_mm, d.depth_mm), BallDefect(min(d.length_mm, 2.5), d.depth_mm)
+        new = {"inner_race": inner, "ball": ball, "multiple": (d, InnerRaceDefect(d.length_mm, d.depth_mm, 90.0))}
+        return Case(c.bearing, new[kind], c.operating)
+    return [moved(c) for c in cases]
+
+
+def median_wall(cases, window_s: float) -> tuple[float, list[float]]:
+    walls = []
+    for _ in range(3):
+        t = time.perf_counter()
+        simulate_batch(cases, window_s, FS)
+        walls.append(time.perf_counter() - t)
+    return float(np.median(walls)), walls
 
 
 def rel_l2(a, b) -> float:
@@ -97,15 +126,13 @@ def main():
     cases = batch_cases(n_cases)
     simulate_batch(cases[:1], 0.01, FS)  # compile (or load the cache) outside the timing
 
-    walls = []
-    for _ in range(3):
-        t = time.perf_counter()
-        simulate_batch(cases, window_s, FS)
-        walls.append(time.perf_counter() - t)
-    wall = float(np.median(walls))
+    wall, walls = median_wall(cases, window_s)
     x = n_cases * window_s / (wall * cores)
     print(f"engine: {n_cases} windows x {window_s:g} s on {cores} cores: median wall {wall:.2f} s "
           f"(runs {', '.join(f'{w:.2f}' for w in walls)})")
+    for kind in ("inner_race", "ball", "multiple"):
+        w, _ = median_wall(as_fault(cases, kind), window_s)
+        print(f"engine: the same batch with {kind} defects: median wall {w:.2f} s, {w / wall:.2f}x the outer race")
 
     ref = simulate(STANDARD.bearing, STANDARD.defect, STANDARD.operating, window_s, FS, tol=1e-9, method="dp5")
     eng = simulate(STANDARD.bearing, STANDARD.defect, STANDARD.operating, window_s, FS)
