@@ -20,8 +20,9 @@ TABLES = {"spec-keys": spec_table_markdown, "sensor-keys": params_table_markdown
 
 def render(text: str) -> str:
     for name, make in TABLES.items():
-        text = re.sub(rf"(<!-- {name}:start -->\n).*?(\n<!-- {name}:end -->)",
-                      lambda m, make=make: m.group(1) + make() + m.group(2), text, flags=re.S)
+        # the table's lines between the markers, however many there were (none at first)
+        text = re.sub(rf"(<!-- {name}:start -->\n).*?(<!-- {name}:end -->)",
+                      lambda m, make=make: m.group(1) + make().rstrip("\n") + "\n" + m.group(2), text, flags=re.S)
     return text
 
 

@@ -19,7 +19,8 @@ from spallsim import __version__, reproduce
 from spallsim._validate import check_choice
 from spallsim.bench import cli as bench_cli
 from spallsim.datasets import write_table_atomic
-from spallsim.gen import Bearing, Case, Operating, OuterRaceDefect, simulate_batch
+from spallsim.gen import Bearing, Case, Operating, simulate_batch
+from spallsim.gen.parameters import DEFECT_KINDS
 
 
 class _ArgumentError(ValueError):
@@ -39,7 +40,11 @@ def _build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--bearing", default="6205", help="catalog name (default 6205)")
     sim.add_argument("--length-mm", type=float, help="defect length along the rolling direction [mm]")
     sim.add_argument("--depth-mm", type=float, help="defect depth [mm]")
-    sim.add_argument("--angle-deg", type=float, default=0.0, help="defect centre from the load-zone centre [deg]")
+    sim.add_argument("--angle-deg", type=float, default=0.0,
+                     help="defect centre from the bottom (race defects, at t = 0 for the inner race) or from the "
+                          "outward direction on the ball [deg]")
+    sim.add_argument("--fault", default="outer_race", help="outer_race (default), inner_race or ball")
+    sim.add_argument("--ball", type=int, default=0, help="the defective ball of --fault ball (default 0)")
     sim.add_argument("--rpm", type=float, required=True, help="shaft speed [rev/min]")
     sim.add_argument("--load-n", type=float, required=True, help="radial load [N]")
     sim.add_argument("--duration-s", type=float, default=0.5, help="window length [s] (default 0.5)")
@@ -103,7 +108,10 @@ def _case_from_args(args) -> Case:
         raise ValueError(f"--healthy takes no defect, but {' and '.join(given)} given")
     if not args.healthy and len(given) < 2:
         raise ValueError("length_mm and depth_mm are required (--length-mm, --depth-mm) unless --healthy")
-    defect = None if args.healthy else OuterRaceDefect(args.length_mm, args.depth_mm, args.angle_deg)
+    check_choice("fault", args.fault, DEFECT_KINDS)
+    extra = {"ball": args.ball} if args.fault == "ball" else {}
+    defect = None if args.healthy else DEFECT_KINDS[args.fault](args.length_mm, args.depth_mm, angle_deg=args.angle_deg,
+                                                                **extra)
     return Case(Bearing.from_catalog(args.bearing), defect, Operating(args.rpm, args.load_n))
 
 
@@ -126,15 +134,15 @@ def run_metadata(result, duration_s: float) -> dict:
     Returns
     -------
     dict
-        ``bearing``, ``defect`` (null when healthy), ``operating``, ``dynamics``, ``ball0_angle_deg``
-        (dataclass fields, units in their names), ``description``, ``fs_hz``, ``duration_s``,
+        ``bearing``, ``defects`` (each with its ``kind``; empty when healthy), ``operating``, ``dynamics``,
+        ``ball0_angle_deg`` (dataclass fields, units in their names), ``description``, ``fs_hz``, ``duration_s``,
         ``spallsim_version`` and ``events`` (records, times [s] from the window start, null = did not
         occur).
     """
     case = result.case
     return {
         "bearing": dataclasses.asdict(case.bearing),
-        "defect": None if case.defect is None else dataclasses.asdict(case.defect),
+        "defects": [{"kind": d.kind, **dataclasses.asdict(d)} for d in case.defects],
         "operating": dataclasses.asdict(case.operating),
         "dynamics": dataclasses.asdict(case.dynamics),
         "ball0_angle_deg": case.ball0_angle_deg,

@@ -36,8 +36,10 @@ def test_simulate_writes_signals_and_metadata(written):
     assert table.column_names == ["t_s", "acceleration_m_s2", "inner_race_acceleration_x_m_s2",
                                   "inner_race_acceleration_y_m_s2"]
     meta = json.loads(table.schema.metadata[b"spallsim"])
-    assert meta["defect"] == {"length_mm": 1.1, "depth_mm": 0.25, "angle_deg": 0.0}
-    assert meta["bearing"]["n_balls"] == 9 and meta["operating"] == {"rpm": 1200.0, "load_n": 1000.0}
+    assert meta["defects"] == [{"kind": "outer_race", "length_mm": 1.1, "depth_mm": 0.25, "angle_deg": 0.0,
+                                "profile": [[0.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, 0.0]]}]
+    assert meta["bearing"]["n_balls"] == 9 and meta["operating"] == {"rpm": 1200.0, "load_n": 1000.0,
+                                                                   "load_angle_deg": 0.0}
     assert meta["fs_hz"] == FS and meta["duration_s"] == DURATION_S and "shaft_stiffness_n_m" in meta["dynamics"]
     assert meta["spallsim_version"] and meta["events"]
 
@@ -47,9 +49,19 @@ def test_simulate_events_agree_with_the_engine(written):
     direct = simulate(Bearing.from_catalog("6205"), OuterRaceDefect(1.1, 0.25), Operating(1200, 1000),
                       DURATION_S, FS).events
     assert len(events) == len(direct)
-    for col in direct.columns:
+    assert [e["race"] for e in events] == direct["race"].tolist()
+    for col in direct.columns.drop("race"):
         got = np.array([np.nan if e[col] is None else e[col] for e in events], dtype=float)
         np.testing.assert_allclose(got, direct[col].to_numpy(dtype=float), rtol=1e-12, equal_nan=True)
+
+
+def test_simulate_a_ball_defect(tmp_path):
+    out = tmp_path / "b.parquet"
+    assert main(["simulate", "--fault", "ball", "--ball", "2", "--length-mm", "1", "--depth-mm", "0.1", "--rpm", "1200",
+                 "--load-n", "1000", "--duration-s", "0.05", "--out", str(out)]) == 0
+    meta = json.loads(pq.read_schema(out).metadata[b"spallsim"])
+    assert meta["defects"][0]["kind"] == "ball" and meta["defects"][0]["ball"] == 2
+    assert {e["race"] for e in meta["events"]} == {"outer", "inner"} and {e["ball"] for e in meta["events"]} == {2}
 
 
 def test_healthy_run_with_plot_and_summary_line(capsys, tmp_path):
@@ -58,7 +70,7 @@ def test_healthy_run_with_plot_and_summary_line(capsys, tmp_path):
                  "--out", str(out), "--plot", str(tmp_path / "h.png")]) == 0
     line = capsys.readouterr().out.strip()
     assert str(out) in line and "480 samples" in line and "0 ball passes" in line
-    assert json.loads(pq.read_schema(out).metadata[b"spallsim"])["defect"] is None
+    assert json.loads(pq.read_schema(out).metadata[b"spallsim"])["defects"] == []
     assert sorted(p.name for p in tmp_path.iterdir()) == ["h.parquet", "h.png"]
 
 

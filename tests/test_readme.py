@@ -11,6 +11,6 @@ def test_readme_key_tables_match_the_models():
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     text = (ROOT / "README.md").read_text()
-    for name in mod.TABLES:
-        assert f"<!-- {name}:start -->" in text, name
+    for name, make in mod.TABLES.items():
+        assert f"<!-- {name}:start -->\n{make().rstrip()}\n<!-- {name}:end -->" in text, name
     assert mod.render(text) == text, "README tables are stale: run python scripts/readme_tables.py"

@@ -3,8 +3,10 @@
 A manifest (``spallsim/bench/<version>/manifest-<task>.json``, written by :func:`freeze`) records, for every window
 of every part of a task:
 
-- a digest of its labels (every scalar column, floats at :data:`LABEL_DIGITS` significant digits, and the balls
-  of its passes in order), which a prepared corpus must match **exactly**;
+- a digest of its labels (every scalar column, floats at :data:`LABEL_DIGITS` significant digits, the window's
+  ``defects`` and the balls of its passes in order), which a prepared corpus must match **exactly**; each part
+  lists the columns digested (``label_columns``), and a part frozen before that list was recorded digests every
+  column but :data:`LATER_LABELS`;
 - fingerprints of its signals: the RMS of ``signal`` and of ``clean`` over :data:`N_BLOCKS` consecutive blocks
   [g], and per event kind of :data:`EVENT_KINDS` (entry, exit impact, exit) the count and the mean time [s] of
   the ground-truth events, which must match **within the tolerance** below;
@@ -77,6 +79,10 @@ EVENT_KINDS = ("entry", "exit_impact", "exit")
 #: Columns of the test part's stored ground truth, where present.
 TRUTH_COLUMNS = ("sample_id", "fault", "rpm", "load_n", "snr_db", "defect_length_mm", "record")
 _SIGNALS = ("signal", "clean")
+#: Label columns added after the v1 manifests were frozen (which do not list ``label_columns``): their digests
+#: leave these out.
+LATER_LABELS = ("load_angle_deg", "speed_profile", "rpm_start", "rpm_end", "defect_profile", "defect_ball",
+                "defects")
 _SHOWN = 5  # failing windows named in an error
 
 
@@ -103,15 +109,23 @@ def _label_text(row: dict) -> str:
     def text(v):
         if isinstance(v, (float, np.floating)):
             return "nan" if math.isnan(v) else f"{v:.{LABEL_DIGITS}g}"
+        if isinstance(v, (list, tuple, np.ndarray)):  # a list of structs (``defects``)
+            return "[" + ";".join(_label_text(dict(x)) for x in v) + "]"
         return str(v)
 
     cells = [f"{k}={text(v)}" for k, v in sorted(row.items())]
     return "|".join(cells)
 
 
-def label_digests(frame: pd.DataFrame) -> list[str]:
-    """Per window, a 16-hex-digit SHA-256 of its labels: every scalar column and the balls of its passes."""
-    scalar = [c for c in frame.columns if c not in (*_SIGNALS, "events")]
+def label_columns(frame: pd.DataFrame) -> list[str]:
+    """The columns a window's label digest covers: all but the signals and the events (sorted)."""
+    return sorted(c for c in frame.columns if c not in (*_SIGNALS, "events"))
+
+
+def label_digests(frame: pd.DataFrame, columns=None) -> list[str]:
+    """Per window, a 16-hex-digit SHA-256 of its labels: the ``columns`` (default :func:`label_columns`) and the
+    balls of its passes."""
+    scalar = label_columns(frame) if columns is None else [c for c in columns if c in frame.columns]
     out = []
     for i, row in enumerate(frame[scalar].to_dict("records")):
         text = _label_text(row)
@@ -137,10 +151,13 @@ def event_summary(events) -> list[float]:
     return counts + means
 
 
-def fingerprints(frame: pd.DataFrame) -> dict:
-    """The manifest entry of a part's rows (sorted by ``sample_id``): ids, label digests, signal fingerprints."""
+def fingerprints(frame: pd.DataFrame, columns=None) -> dict:
+    """The manifest entry of a part's rows (sorted by ``sample_id``): ids, the label columns digested (default
+    :func:`label_columns`), label digests, signal fingerprints."""
     frame = frame.sort_values("sample_id").reset_index(drop=True)
-    out = {"sample_id": [int(i) for i in frame["sample_id"]], "labels": label_digests(frame)}
+    columns = label_columns(frame) if columns is None else list(columns)
+    out = {"sample_id": [int(i) for i in frame["sample_id"]], "label_columns": columns,
+           "labels": label_digests(frame, columns)}
     for name in _SIGNALS:
         if name in frame:
             out[f"{name}_rms_g"] = [_rounded(block_rms(x), 5) for x in frame[name]]
@@ -234,7 +251,10 @@ def compare_part(name: str, frozen: dict, frame: pd.DataFrame, n_samples: int | 
         A summary (``windows``, ``max_deviation``, ``median_deviation``, ``max_event_dt_s``) and one line per
         problem found (empty when the part verifies).
     """
-    got = fingerprints(frame)
+    columns = frozen.get("label_columns")
+    if columns is None:  # frozen before the digested columns were listed: the columns of that time
+        columns = [c for c in label_columns(frame) if c not in LATER_LABELS]
+    got = fingerprints(frame, columns)
     ids = np.asarray(got["sample_id"], dtype=np.int64)
     index = {sid: k for k, sid in enumerate(frozen["sample_id"])}
     expected = [sid for sid in frozen["sample_id"] if n_samples is None or sid < n_samples]

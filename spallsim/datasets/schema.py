@@ -13,11 +13,22 @@ import numpy as np
 import pyarrow as pa
 
 #: Ground-truth ball passes inside a window, times in seconds from the window's start (NaN: the event
-#: did not occur or fell outside the simulated interval).
+#: did not occur or fell outside the simulated interval); ``defect`` is the index of the pass's defect in the
+#: window's ``defects``, ``race`` the race its contact is with (``outer`` or ``inner``; a ball defect strikes
+#: both alternately).
 EVENT_TYPE = pa.list_(pa.field("element", pa.struct([
     ("ball", pa.int32()), ("t_entry", pa.float64()), ("t_liftoff", pa.float64()), ("t_bottom", pa.float64()),
-    ("t_exit_impact", pa.float64()), ("t_exit", pa.float64()),
+    ("t_exit_impact", pa.float64()), ("t_exit", pa.float64()), ("defect", pa.int32()), ("race", pa.string()),
 ])))  # "element": Parquet's name for list items, so that a table reads back with the schema it was written with
+
+#: Every defect of a window, in the order of the case's defects (empty for a healthy window): its kind
+#: (``outer_race``, ``inner_race``, ``ball``), length along the rolling direction [mm], depth [mm], angle [deg]
+#: (as the scalar ``defect_*`` labels), the defective ball (-1 for a race defect), the profile and, for a
+#: ``sloped`` profile, each wall's length as a fraction of the defect length (NaN otherwise).
+DEFECT_TYPE = pa.list_(pa.field("element", pa.struct([
+    ("kind", pa.string()), ("length_mm", pa.float64()), ("depth_mm", pa.float64()), ("angle_deg", pa.float64()),
+    ("ball", pa.int32()), ("profile", pa.string()), ("edge_fraction", pa.float64()),
+])))
 
 #: Scalar label columns with their Arrow types and units (the dataset card lists them).
 LABEL_COLUMNS = {
@@ -25,28 +36,41 @@ LABEL_COLUMNS = {
     "split": (pa.string(), "-", "train, validation or test"),
     "fs_hz": (pa.float64(), "Hz", "sampling rate of signal"),
     "duration_s": (pa.float64(), "s", "window length"),
-    "rpm": (pa.float64(), "rev/min", "shaft speed"),
+    "rpm": (pa.float64(), "rev/min", "nominal shaft speed: the window's mean (constant speed or a ramp), the "
+                                     "centre of a sinusoidal fluctuation"),
     "load_n": (pa.float64(), "N", "radial load on the shaft"),
-    "fault": (pa.string(), "-", "healthy or outer_race"),
-    "defect_length_mm": (pa.float64(), "mm", "defect length along the rolling direction (NaN if healthy)"),
-    "defect_depth_mm": (pa.float64(), "mm", "defect depth (NaN if healthy)"),
-    "defect_angle_deg": (pa.float64(), "deg", "defect centre from the load-zone centre (NaN if healthy)"),
+    "fault": (pa.string(), "-", "healthy, outer_race, inner_race, ball, or multiple (two defects of two of these "
+                                "kinds; every defect in `defects`)"),
+    "defect_length_mm": (pa.float64(), "mm", "defect length along the rolling direction, on the surface it is cut "
+                                             "into (NaN if healthy; a multiple window's first defect)"),
+    "defect_depth_mm": (pa.float64(), "mm", "defect depth at its deepest point (NaN if healthy)"),
+    "defect_angle_deg": (pa.float64(), "deg", "defect centre: a race's from the load-zone centre (an inner race's at "
+                                              "the window start), a ball's from the outward radial direction (NaN if "
+                                              "healthy)"),
     "snr_db": (pa.float64(), "dB", "broadband signal-to-noise ratio (definition in the card)"),
     "bearing": (pa.string(), "-", "catalog name"),
     "n_balls": (pa.int32(), "-", "number of balls"),
     "ball_diameter_mm": (pa.float64(), "mm", "ball diameter"),
     "pitch_diameter_mm": (pa.float64(), "mm", "pitch diameter"),
     "contact_angle_deg": (pa.float64(), "deg", "nominal contact angle"),
-    "shaft_hz": (pa.float64(), "Hz", "shaft frequency rpm / 60"),
-    "bpfo_hz": (pa.float64(), "Hz", "kinematic ball-pass frequency, outer race (no slip)"),
-    "bpfi_hz": (pa.float64(), "Hz", "kinematic ball-pass frequency, inner race (no slip)"),
-    "bsf_hz": (pa.float64(), "Hz", "ball spin frequency (once per revolution)"),
-    "ftf_hz": (pa.float64(), "Hz", "fundamental train (cage) frequency (no slip)"),
+    "shaft_hz": (pa.float64(), "Hz", "shaft frequency at the window's mean speed (rpm / 60 at a constant speed)"),
+    "bpfo_hz": (pa.float64(), "Hz", "kinematic ball-pass frequency, outer race (no slip), at the mean speed"),
+    "bpfi_hz": (pa.float64(), "Hz", "kinematic ball-pass frequency, inner race (no slip), at the mean speed"),
+    "bsf_hz": (pa.float64(), "Hz", "ball spin frequency (once per revolution), at the mean speed"),
+    "ftf_hz": (pa.float64(), "Hz", "fundamental train (cage) frequency (no slip), at the mean speed"),
     "cage_slip": (pa.float64(), "-", "fraction the cage lags its kinematic speed"),
     "speed_ripple": (pa.float64(), "-", "relative amplitude of the once-per-cage-revolution speed fluctuation"),
     "speed_ripple_phase_deg": (pa.float64(), "deg", "phase of that fluctuation against the cage angle"),
     "ball0_angle_deg": (pa.float64(), "deg", "angle of ball 0 from the load-zone centre at the window start"),
     "seed_entropy": (pa.string(), "-", "root seed (decimal): SeedSequence(seed_entropy, spawn_key=(sample_id,))"),
+    "load_angle_deg": (pa.float64(), "deg", "direction of the radial load from straight down, positive in the "
+                                            "direction of rotation"),
+    "speed_profile": (pa.string(), "-", "constant, ramp or sinusoid (shaft speed over the window)"),
+    "rpm_start": (pa.float64(), "rev/min", "shaft speed at the window start"),
+    "rpm_end": (pa.float64(), "rev/min", "shaft speed at the window end"),
+    "defect_profile": (pa.string(), "-", "rectangular, sloped or rounded: the first defect's depth profile (null if "
+                                         "healthy)"),
+    "defect_ball": (pa.float64(), "-", "index of the defective ball (NaN without a ball defect)"),
 }
 
 
@@ -69,6 +93,7 @@ def corpus_schema(n_samples: int, sensor_columns, with_clean: bool, metadata: di
     fields += [pa.field(name, typ) for name, (typ, _, _) in LABEL_COLUMNS.items()]
     fields += [pa.field(name, pa.float64()) for name in sensor_columns]
     fields.append(pa.field("events", EVENT_TYPE))
+    fields.append(pa.field("defects", DEFECT_TYPE))
     return pa.schema(fields, metadata={"spallsim": json.dumps(metadata, sort_keys=True)})
 
 

@@ -24,10 +24,24 @@ import pandas as pd
 import pyarrow.parquet as pq
 
 from spallsim import __version__
-from spallsim.datasets.schema import LABEL_COLUMNS, content_checksum, corpus_schema, rows_to_table
+from spallsim.datasets.schema import (
+    EVENT_TYPE,
+    LABEL_COLUMNS,
+    content_checksum,
+    corpus_schema,
+    rows_to_table,
+)
 from spallsim.datasets.writer import markdown_table, write_table_atomic, write_text_atomic
 from spallsim.gen import sensor
-from spallsim.gen.parameters import Operating, OuterRaceDefect
+from spallsim.gen.parameters import (
+    DEFECT_KINDS,
+    PROFILES,
+    RECTANGULAR,
+    Operating,
+    SpeedProfile,
+    rounded_profile,
+    sloped_profile,
+)
 from spallsim.gen.simulation import Case, simulate_batch
 from spallsim.gen.spec import CorpusSpec, load_spec
 
@@ -62,16 +76,64 @@ def _generation_rng(row) -> np.random.Generator:
     return np.random.default_rng(seq)
 
 
+def _profile(name: str, edge_fraction: float) -> tuple:
+    """The depth profile of a plan's profile name (``sloped`` with its edge fraction)."""
+    return PROFILES[name](float(edge_fraction)) if name == "sloped" else PROFILES[name]()
+
+
+def _row_value(row, key, default=None):
+    """``row[key]``, or ``default`` where the plan (of an older spallsim) has no such column or holds NaN/None."""
+    value = row.get(key, default) if hasattr(row, "get") else row[key]
+    return default if value is None or (isinstance(value, float) and math.isnan(value)) else value
+
+
+def _row_defects(row) -> tuple:
+    """The plan row's defects, first listed first (empty for a healthy sample)."""
+    if row["fault"] == "healthy":
+        return ()
+    specs = [("defect_", _row_value(row, "defect_kind", row["fault"]))]
+    if _row_value(row, "defect2_kind") is not None:
+        specs.append(("defect2_", row["defect2_kind"]))
+    out = []
+    for prefix, kind in specs:
+        profile = _profile(_row_value(row, prefix + "profile", "rectangular"),
+                           _row_value(row, prefix + "edge_fraction"))
+        args = dict(length_mm=float(row[prefix + "length_mm"]), depth_mm=float(row[prefix + "depth_mm"]),
+                    angle_deg=float(row[prefix + "angle_deg"]), profile=profile)
+        if kind == "ball":
+            args["ball"] = int(row["defect_ball"])
+        out.append(DEFECT_KINDS[kind](**args))
+    return tuple(out)
+
+
+def _speed_profile(row, duration_s: float) -> SpeedProfile | None:
+    """The plan row's speed profile over the window (None at a constant speed)."""
+    kind = _row_value(row, "speed_profile", "constant")
+    if kind == "ramp":
+        return SpeedProfile.ramp(float(row["rpm_start"]), float(row["rpm_end"]), duration_s)
+    if kind == "sinusoid":
+        return SpeedProfile.sinusoid(float(row["rpm"]), float(row["fluctuation"]), float(row["fluctuation_hz"]),
+                                     duration_s, float(row["fluctuation_phase_deg"]))
+    return None
+
+
 def _case(row, rng: np.random.Generator, bearings) -> Case:
+    """The engine case of a plan row; ``rng`` (the sample's generation stream) gives its phases and offsets."""
     bearing = bearings.bearing(row["bearing"])
-    defect = None if row["fault"] == "healthy" else OuterRaceDefect(
-        row["defect_length_mm"], row["defect_depth_mm"], row["defect_angle_deg"])
+    defects = _row_defects(row)
     slip = float(row["cage_slip"])
     # per-ball offsets of the order of the slip: successive passes are unevenly spaced
     offsets = rng.uniform(-1.0, 1.0, bearing.n_balls) * slip * 360.0 / bearing.n_balls
-    return Case(bearing, defect, Operating(row["rpm"], row["load_n"]), ball0_angle_deg=rng.uniform(-180.0, 180.0),
-                cage_slip=slip, ball_offsets_deg=tuple(offsets), speed_ripple=float(row["speed_ripple"]),
-                speed_ripple_phase_deg=rng.uniform(-180.0, 180.0))
+    operating = Operating(row["rpm"], row["load_n"], float(_row_value(row, "load_angle_deg", 0.0)))
+    return Case(bearing, None if not defects else defects[0] if len(defects) == 1 else defects, operating,
+                ball0_angle_deg=rng.uniform(-180.0, 180.0), cage_slip=slip, ball_offsets_deg=tuple(offsets),
+                speed_ripple=float(row["speed_ripple"]), speed_ripple_phase_deg=rng.uniform(-180.0, 180.0),
+                speed_profile=_speed_profile(row, float(row["duration_s"])))
+
+
+def mean_rpm(case: Case, duration_s: float) -> float:
+    """The case's mean shaft speed over the window [rev/min]: ``operating.rpm`` at a constant speed."""
+    return case.operating.rpm if case.speed_profile is None else case.speed_profile.mean_rpm(duration_s)
 
 
 def simulate_rows(rows: pd.DataFrame, bearings, sensor_names, with_clean: bool, background=None) -> list[dict]:
@@ -89,17 +151,19 @@ def simulate_rows(rows: pd.DataFrame, bearings, sensor_names, with_clean: bool, 
     out = []
     for r, rng, case, res in zip(records, rngs, cases, results, strict=True):
         params = sensor.SensorParams(**{k: float(r[k]) for k in sensor_names})
-        signal, _ = sensor.measure(res.acceleration, fs_hz, case.bearing.fault_frequencies(case.operating.rpm).shaft_hz,
-                                   params, rng, background)
+        shaft_hz = case.bearing.fault_frequencies(mean_rpm(case, duration_s)).shaft_hz
+        signal, _ = sensor.measure(res.acceleration, fs_hz, shaft_hz, params, rng, background)
         row = shard_row(res, signal, duration_s, params, sensor_names, sample_id=int(r["sample_id"]),
-                        split=r["split"], seed_entropy=str(int(r["seed_entropy"])))
+                        split=r["split"], seed_entropy=str(int(r["seed_entropy"])),
+                        speed_profile=_row_value(r, "speed_profile", "constant"))
         if with_clean:
             row["clean"] = (res.acceleration / G).astype(np.float32)
         out.append(row)
     return out
 
 
-def shard_row(result, signal, duration_s: float, params, stored, **ids) -> dict:
+def shard_row(result, signal, duration_s: float, params, stored, *, speed_profile: str | None = None,
+              **ids) -> dict:
     """One row of the shard schema: a simulation's labels and events beside its measured ``signal`` [g].
 
     Parameters
@@ -114,26 +178,74 @@ def shard_row(result, signal, duration_s: float, params, stored, **ids) -> dict:
         The sensor chain the window went through.
     stored : sequence of str
         Its parameters stored as their own columns (``snr_db`` always is).
+    speed_profile : str, optional
+        The name of the case's speed profile (the plan's ``constant``, ``ramp``, ``sinusoid``); by default
+        ``constant`` without one, ``ramp`` for a two-point profile over the window, ``custom`` otherwise.
     **ids
         ``sample_id``, ``split``, ``seed_entropy``.
     """
     case, b = result.case, result.case.bearing
-    ff = b.fault_frequencies(case.operating.rpm)
-    d = case.defect
+    ff = b.fault_frequencies(mean_rpm(case, duration_s))
+    defects = [defect_record(x) for x in case.defects]
+    d = case.defects[0] if defects else None
+    fault = "healthy" if not defects else defects[0]["kind"] if len(defects) == 1 else "multiple"
+    speed = case.speed_profile
     return {
         "signal": np.asarray(signal, np.float32), **ids, "fs_hz": result.fs_hz, "duration_s": duration_s,
-        "rpm": case.operating.rpm, "load_n": case.operating.load_n, "fault": "healthy" if d is None else "outer_race",
+        "rpm": case.operating.rpm, "load_n": case.operating.load_n, "fault": fault,
         "snr_db": params.snr_db, "bearing": b.name, "n_balls": b.n_balls,
         "ball_diameter_mm": b.ball_diameter_mm, "pitch_diameter_mm": b.pitch_diameter_mm,
         "contact_angle_deg": b.contact_angle_deg, "shaft_hz": ff.shaft_hz, "bpfo_hz": ff.bpfo_hz,
         "bpfi_hz": ff.bpfi_hz, "bsf_hz": ff.bsf_hz, "ftf_hz": ff.ftf_hz, "cage_slip": case.cage_slip,
         "speed_ripple": case.speed_ripple, "speed_ripple_phase_deg": case.speed_ripple_phase_deg,
         "ball0_angle_deg": case.ball0_angle_deg,
-        "events": [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in e.items()}
-                   for e in result.events.to_dict("records")],
+        "events": [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in e.items()
+                    if k in _EVENT_FIELDS} for e in result.events.to_dict("records")],
         "defect_length_mm": d.length_mm if d else math.nan, "defect_depth_mm": d.depth_mm if d else math.nan,
         "defect_angle_deg": d.angle_deg if d else math.nan, **{k: float(getattr(params, k)) for k in stored},
+        "load_angle_deg": case.operating.load_angle_deg,
+        "speed_profile": speed_profile or _speed_kind(speed, duration_s),
+        "rpm_start": case.operating.rpm if speed is None else float(speed.rpm_at(0.0)),
+        "rpm_end": case.operating.rpm if speed is None else float(speed.rpm_at(duration_s)),
+        "defect_profile": defects[0]["profile"] if defects else None,
+        "defect_ball": next((float(x["ball"]) for x in defects if x["kind"] == "ball"), math.nan),
+        "defects": defects,
     }
+
+
+_EVENT_FIELDS = {f.name for f in EVENT_TYPE.value_type}
+
+
+def profile_label(profile) -> tuple[str, float]:
+    """(name, edge fraction) of a defect profile: ``rectangular``, ``sloped`` (with its wall fraction),
+    ``rounded`` (spallsim.gen.parameters' half sine), or ``custom``; the edge fraction is NaN but for ``sloped``."""
+    p = tuple(tuple(float(v) for v in point) for point in profile)
+    if p == RECTANGULAR:
+        return "rectangular", math.nan
+    if len(p) == 4 and p[0] == (0.0, 0.0) and p[3] == (1.0, 0.0) and p[1][1] == p[2][1] == 1.0 and \
+            math.isclose(p[1][0], 1.0 - p[2][0], rel_tol=0, abs_tol=1e-12):
+        return "sloped", p[1][0]
+    if p == sloped_profile(0.5):
+        return "sloped", 0.5
+    if len(p) % 2 == 1 and p == rounded_profile(len(p)):
+        return "rounded", math.nan
+    return "custom", math.nan
+
+
+def defect_record(defect) -> dict:
+    """One element of the ``defects`` column: kind, length, depth, angle, ball (-1 for races), profile, edge."""
+    profile, edge = profile_label(defect.profile)
+    return {"kind": defect.kind, "length_mm": defect.length_mm, "depth_mm": defect.depth_mm,
+            "angle_deg": defect.angle_deg, "ball": int(getattr(defect, "ball", -1)), "profile": profile,
+            "edge_fraction": edge}
+
+
+def _speed_kind(speed: SpeedProfile | None, duration_s: float) -> str:
+    """The name of a speed profile the plan did not name: ``constant``, ``ramp`` (two points, over the window) or
+    ``custom``."""
+    if speed is None:
+        return "constant"
+    return "ramp" if len(speed.t_s) == 2 and speed.t_s == (0.0, duration_s) else "custom"
 
 
 def _provenance(spec: CorpusSpec, with_clean: bool, background_name) -> dict:
@@ -383,9 +495,15 @@ Synthetic vibration of defective rolling-element bearings, generated by spallsim
 
 `signal`: the measured acceleration [g], float32, one fixed-size list per window{"; `clean`: the engine's "
 "resonator acceleration before the sensor chain [g]" if manifest['with_clean'] else ""}. `events`: the ground-truth
-ball passes inside the window (list of structs `ball, t_entry, t_liftoff, t_bottom, t_exit_impact, t_exit`, seconds
-from the window start, null where the event does not occur). Sensor and interference parameters are one column
-each, units in their names (see `spallsim.gen.sensor.SensorParams`).
+ball passes inside the window (list of structs `ball, t_entry, t_liftoff, t_bottom, t_exit_impact, t_exit, defect,
+race`: times in seconds from the window start, null where the event does not occur; `defect` the index of the
+pass's defect in `defects`, `race` the race its contact is with, `outer` or `inner`: a ball defect strikes both
+alternately). `defects`: every defect of the window, in order (list of structs `kind, length_mm, depth_mm,
+angle_deg, ball, profile, edge_fraction`: `kind` outer_race, inner_race or ball, `ball` the defective ball's index or
+-1 for a race defect, `profile` rectangular, sloped or rounded, `edge_fraction` each sloped wall's share of the
+length, NaN for other profiles; empty for a healthy window). A `multiple` window has two defects of two different
+kinds; its scalar `defect_*` labels are those of the first. Sensor and interference parameters are one column each,
+units in their names (see `spallsim.gen.sensor.SensorParams`).
 
 | column | unit | meaning |
 |---|---|---|
@@ -395,13 +513,18 @@ each, units in their names (see `spallsim.gen.sensor.SensorParams`).
 
 Engine: the nonlinear dynamic model of Moazen-Ahmadi & Howard (2013) as corrected in spallsim's MODEL.md (inner
 race, resonator and every ball as degrees of freedom, Hertz contacts, the ball's finite size against the defect's
-sharp edges), started in static equilibrium, anti-aliased to fs_hz. Per window: a random cage phase, the spec's
-cage slip with per-ball offsets of the same order and its speed ripple (so passes are not exactly periodic).
+sharp edges), started in static equilibrium, anti-aliased to fs_hz. Defects in the outer race, the inner race (turning
+with the shaft) or on a ball (turning with its spin, carried by the cage), with rectangular, sloped or rounded depth
+profiles; the radial load in the direction `load_angle_deg`. Per window: a random cage phase, the spec's cage slip
+with per-ball offsets of the same order and its speed ripple (so passes are not exactly periodic), and the shaft
+speed constant, a linear ramp from `rpm_start` to `rpm_end` (mean `rpm`) or a sinusoidal fluctuation about `rpm`
+(`speed_profile`); the fault frequencies are given at the window's mean speed.
 Sensor chain (`spallsim.gen.sensor.measure`): transmission path modes, accelerometer, interference, broadband noise at
 `snr_db`, impulsive noise, optional measured background, ADC. {sensor.SNR_DEFINITION}
 
 Reproducible: sample i uses `numpy.random.SeedSequence(root_seed).spawn(n_samples)[i]` (parameters from its first
-stream, phase, slip and noise from `spawn_key=(i, 1)`); `spallsim.gen.regenerate(DIR, i)` rebuilds its row.
+stream and from `spawn_key=(i, 2)`, phase, slip and noise from `spawn_key=(i, 1)`); `spallsim.gen.regenerate(DIR, i)`
+rebuilds its row.
 Provenance (version, spec, seed) is also stored as JSON in each shard's schema metadata under the key `spallsim`;
 `manifest.json` lists each shard's rows and content checksum.
 

@@ -22,13 +22,20 @@ RECTANGULAR = ((0.0, 0.0), (0.0, 1.0), (1.0, 1.0), (1.0, 0.0))
 def sloped_profile(edge_fraction: float) -> tuple:
     """A flat-bottomed defect whose entry and exit walls slope over ``edge_fraction`` of its length [-]."""
     e = check_range("edge_fraction", edge_fraction, 0.0, 0.5, low_open=False, high_open=False)
-    return RECTANGULAR if e == 0.0 else ((0.0, 0.0), (e, 1.0), (1.0 - e, 1.0), (1.0, 0.0))
+    if e == 0.0:
+        return RECTANGULAR
+    return ((0.0, 0.0), (0.5, 1.0), (1.0, 0.0)) if e == 0.5 else ((0.0, 0.0), (e, 1.0), (1.0 - e, 1.0), (1.0, 0.0))
 
 
-def rounded_profile(n: int = 24) -> tuple:
-    """A defect with a half-sine depth profile (a worn, rounded pit), sampled at ``n`` points."""
+def rounded_profile(n: int = 25) -> tuple:
+    """A defect with a half-sine depth profile (a worn, rounded pit), sampled at ``n`` points (odd, so
+    that one point lies at the deepest, the middle)."""
+    if not float(n).is_integer() or n < 3 or n % 2 == 0:
+        raise ValueError(f"n={n!r} is out of range; valid values are odd integers >= 3")
     x = [i / (n - 1) for i in range(n)]
-    return tuple((xi, math.sin(math.pi * xi)) for xi in x)
+    depth = [0.0] + [math.sin(math.pi * xi) for xi in x[1:-1]] + [0.0]
+    depth[n // 2] = 1.0
+    return tuple(zip(x, depth, strict=True))
 
 
 PROFILES = {"rectangular": lambda: RECTANGULAR, "sloped": sloped_profile, "rounded": rounded_profile}

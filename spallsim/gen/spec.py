@@ -1,8 +1,9 @@
 """Corpus specs: one TOML file that says what a training corpus holds and how every sample is drawn.
 
 A spec names the corpus, its root seed and size, the window (duration, sampling rate), the catalog bearings,
-the shares of the fault classes, the distributions of the defect's size and position, of the operating point
-and of any sensor/interference parameter, the train/validation/test split design and the Parquet shard size::
+the shares of the fault classes, the distributions of the defect's size, position and profile, of the operating
+point (speed, its profile over the window, load and its direction) and of any sensor/interference parameter, the
+train/validation/test split design and the Parquet shard size::
 
     name = "demo"
     root_seed = 7
@@ -26,14 +27,17 @@ Seeds and streams
 Sample ``i`` owns the child ``numpy.random.SeedSequence(root_seed).spawn(n)[i]``, which equals
 ``SeedSequence(root_seed, spawn_key=(i,))`` whatever ``n`` is. Its parameters come from its own stream,
 ``numpy.random.default_rng(child_i).random(K)``: K uniforms in [0, 1), one per *slot* in the fixed order
-``split, fault, bearing, defect length, depth, angle, rpm, load_n`` and then the sensor parameters in table
-order, each mapped through its distribution's quantile function (:meth:`Fixed.ppf` ...). Hence a sample's
-parameters depend on neither ``n_samples`` nor the other samples; every slot is drawn even when unused (a healthy
-sample's defect, the split slot of a hold-out design), so changing one distribution, a class share or adding a
-sensor parameter at the end never moves another parameter's draw. ``plan()`` records ``seed_entropy`` and
-``seed_spawn_key`` so that one row can be regenerated alone (``spec.plan([i])``); anything else random about
-sample ``i`` (phase, slip, sensor noise) should draw from a longer key such as ``SeedSequence(root_seed,
-spawn_key=(i, 1))``, never from the parameter stream.
+``split, fault, bearing, defect length, depth, angle, rpm, load_n, cage_slip, speed_ripple`` and then the sensor
+parameters in table order, each mapped through its distribution's quantile function (:meth:`Fixed.ppf` ...).
+Quantities added later (the second defect of a ``multiple`` sample, profiles, the ball index, the load angle,
+the speed profile) draw from a second parameter stream, ``default_rng(SeedSequence(root_seed, spawn_key=(i, 2)))``,
+in the fixed slot order of ``_SLOTS_2``, so that they moved none of the draws of the specs written before them
+(whose plans are unchanged, column by column). Hence a sample's parameters depend on neither ``n_samples`` nor the
+other samples; every slot is drawn even when unused (a healthy sample's defect, the split slot of a hold-out
+design), so changing one distribution, a class share or adding a sensor parameter at the end never moves another
+parameter's draw. ``plan()`` records ``seed_entropy`` and ``seed_spawn_key`` so that one row can be regenerated
+alone (``spec.plan([i])``); anything else random about sample ``i`` (phase, slip, sensor noise) draws from
+``SeedSequence(root_seed, spawn_key=(i, 1))``, never from the parameter streams.
 """
 
 import difflib
@@ -66,6 +70,7 @@ from pydantic_core import core_schema
 from scipy.special import ndtr, ndtri
 
 from spallsim.gen.bearing import CATALOG, Bearing
+from spallsim.gen.parameters import PROFILES
 
 try:
     import tomllib
@@ -73,29 +78,55 @@ except ModuleNotFoundError:  # Python 3.10: the same parser, packaged as tomli
     import tomli as tomllib
 
 __all__ = [
-    "DIST_MODELS", "FAULT_CLASSES", "HEALTHY", "HOLDOUT_KEYS", "PLAN_COLUMNS", "SPLITS", "Bearings", "Bounds",
-    "Choice", "CorpusSpec", "Defect", "Distribution", "Fixed", "HoldoutSplit", "LogUniform", "Normal", "Operating",
-    "RandomSplit", "SpecError", "Uniform", "Window", "format_validation_error", "list_presets", "load_preset",
-    "load_spec", "spec_table_markdown",
+    "DEFECT_KINDS", "DIST_MODELS", "FAULT_CLASSES", "HEALTHY", "HOLDOUT_KEYS", "MULTIPLE", "MULTIPLE_PAIRS",
+    "NAME_MODELS", "PLAN_COLUMNS", "PROFILE_NAMES", "SPEED_PROFILES", "SPLITS", "Bearings", "Bounds", "Choice",
+    "ChoiceName", "CorpusSpec", "Defect", "Distribution", "Fixed", "FixedName", "HoldoutSplit", "LogUniform",
+    "NameDistribution", "Names", "Normal", "Operating", "RandomSplit", "SpecError", "Uniform", "Window",
+    "format_validation_error", "list_presets", "load_preset", "load_spec", "spec_table_markdown",
 ]
 
-#: Fault classes a corpus may hold, in slot order. Later issues append ``inner_race``, ``ball``, ``multiple``;
-#: append (do not insert) so that existing specs keep drawing the same classes for the same seeds.
-FAULT_CLASSES: tuple[str, ...] = ("healthy", "outer_race")
+#: Fault classes a corpus may hold, in slot order; append (do not insert) so that existing specs keep drawing
+#: the same classes for the same seeds.
+FAULT_CLASSES: tuple[str, ...] = ("healthy", "outer_race", "inner_race", "ball", "multiple")
 #: The one class without a defect; every other class needs the ``[defect]`` section.
 HEALTHY = "healthy"
+#: The classes with one defect, each named after the defect's ``kind`` (spallsim.gen.parameters).
+DEFECT_KINDS: tuple[str, ...] = ("outer_race", "inner_race", "ball")
+#: The class with two defects of two different kinds.
+MULTIPLE = "multiple"
+#: The defect pairs of a ``multiple`` sample, drawn with equal probability; the first listed is the first defect.
+MULTIPLE_PAIRS: tuple[tuple[str, str], ...] = (("outer_race", "inner_race"), ("outer_race", "ball"),
+                                               ("inner_race", "ball"))
+#: Defect depth profiles (spallsim.gen.parameters.PROFILES).
+PROFILE_NAMES: tuple[str, ...] = tuple(PROFILES)
+#: Shaft speed over a window: constant, a linear ramp, a sinusoidal fluctuation.
+SPEED_PROFILES: tuple[str, ...] = ("constant", "ramp", "sinusoid")
 SPLITS: tuple[str, ...] = ("train", "validation", "test")
 #: Plan columns a hold-out design may split on.
 HOLDOUT_KEYS: tuple[str, ...] = ("rpm", "load_n", "defect_length_mm")
-#: The plan's fixed columns; sensor parameters follow, one column each.
+#: The plan's fixed columns; sensor parameters follow, one column each. New columns are appended.
 PLAN_COLUMNS: tuple[str, ...] = (
     "sample_id", "seed_entropy", "seed_spawn_key", "split", "fault", "bearing", "defect_length_mm",
     "defect_depth_mm", "defect_angle_deg", "rpm", "load_n", "cage_slip", "speed_ripple", "duration_s", "fs_hz",
+    # the first defect's kind, profile and ball; the second defect of a ``multiple`` sample
+    "defect_kind", "defect_profile", "defect_edge_fraction", "defect_ball", "defect2_kind", "defect2_length_mm",
+    "defect2_depth_mm", "defect2_angle_deg", "defect2_profile", "defect2_edge_fraction",
+    # the load's direction and the speed profile over the window
+    "load_angle_deg", "speed_profile", "ramp_fraction", "fluctuation", "fluctuation_hz", "fluctuation_phase_deg",
+    "rpm_start", "rpm_end",
 )
 #: Slot of each drawn quantity in a sample's uniform stream; sensor parameters take slots from _N_FIXED_SLOTS on.
 _SLOTS = {"split": 0, "fault": 1, "bearing": 2, "length": 3, "depth": 4, "angle": 5, "rpm": 6, "load_n": 7,
           "cage_slip": 8, "speed_ripple": 9}
 _N_FIXED_SLOTS = len(_SLOTS)
+#: Slots of the second parameter stream (spawn_key (i, 2)): quantities added after the first stream was fixed.
+#: Append new ones; never reorder.
+_SLOTS_2 = {"pair": 0, "length_2": 1, "depth_2": 2, "angle_2": 3, "profile": 4, "profile_2": 5, "edge_fraction": 6,
+            "edge_fraction_2": 7, "ball": 8, "load_angle": 9, "speed_profile": 10, "ramp_fraction": 11,
+            "fluctuation": 12, "fluctuation_hz": 13, "fluctuation_phase": 14}
+#: Plan columns holding names (None where they do not apply).
+_NAME_COLUMNS = ("defect_kind", "defect_profile", "defect2_kind", "defect2_profile", "speed_profile")
+_SECOND_STREAM = 2  # its spawn-key suffix (1 is the generation stream of spallsim.gen.corpus)
 _SUM_TOL = 1e-9  # shares written as decimals (0.8 + 0.1 + 0.1) sum to 1 within a few ulps
 _NO_VALUE = object()
 
@@ -359,6 +390,87 @@ Distribution = Annotated[
 ]
 
 
+# --- distributions of a name -------------------------------------------------------------------------------------
+
+class FixedName(_Model):
+    """Always ``value``; a bare string in TOML means this."""
+
+    dist: Literal["fixed"] = Field("fixed", description="distribution tag; a bare string is a fixed name")
+    value: Annotated[str, Strict()] = Field(description="the name")
+
+    def pick(self, u) -> np.ndarray:
+        """The names at cumulative probabilities ``u`` in [0, 1) (object array)."""
+        return np.full(np.shape(u), self.value, dtype=object)
+
+    def name_items(self) -> list:
+        """``(relative key path, name)`` of every name given (checked against the valid names)."""
+        return [((), self.value)]
+
+    def possible(self) -> set:
+        """The names a draw can take."""
+        return {self.value}
+
+
+class ChoiceName(_Model):
+    """One of ``values``, with optional ``weights`` (equal by default)."""
+
+    dist: Literal["choice"] = Field("choice", description="distribution tag")
+    values: list[Annotated[str, Strict()]] = Field(min_length=1, description="the possible names")
+    weights: list[Number] | None = Field(None, description="probability of each name, summing to 1; "
+                                                           "equal if omitted")
+
+    @_model_validator(mode="after")
+    def _weights_ok(self):
+        lines = _check_weights(self.weights, len(self.values), "values")
+        if lines:
+            raise SpecError(lines)
+        return self
+
+    def pick(self, u) -> np.ndarray:
+        weights = self.weights or [1.0] * len(self.values)
+        return np.asarray(self.values, dtype=object)[_pick(np.asarray(u, dtype=float), weights)]
+
+    def name_items(self) -> list:
+        return [(("values", i), v) for i, v in enumerate(self.values)]
+
+    def possible(self) -> set:
+        weights = self.weights or [1.0] * len(self.values)
+        return {v for v, w in zip(self.values, weights, strict=True) if w > 0}
+
+
+def _bare_string_is_fixed(value):
+    return {"dist": "fixed", "value": value} if isinstance(value, str) else value
+
+
+@dataclass(frozen=True)
+class Names:
+    """The valid names of a name distribution, e.g. ``Annotated[NameDistribution, Names(("a", "b"))]``.
+
+    pydantic runs :meth:`check` after the union's own validation; :func:`spec_table_markdown` prints :meth:`text`.
+    """
+
+    choices: tuple[str, ...]
+
+    def __get_pydantic_core_schema__(self, source, handler):
+        return core_schema.no_info_after_validator_function(
+            self.check, core_schema.no_info_before_validator_function(_bare_string_is_fixed, handler(source)))
+
+    def text(self) -> str:
+        """The valid names, e.g. ``"rectangular" \\| "sloped"`` (escaped for a Markdown table)."""
+        return " \\| ".join(f'"{c}"' for c in self.choices)
+
+    def check(self, value):
+        """Return ``value`` if every name it gives is valid, else raise SpecError suggesting the closest."""
+        bad = [(p, v, _unknown(v, self.choices)) for p, v in value.name_items() if v not in self.choices]
+        if bad:
+            raise SpecError(bad)
+        return value
+
+
+NAME_MODELS = (FixedName, ChoiceName)
+NameDistribution = Annotated[Union[FixedName, ChoiceName], Field(discriminator="dist")]  # noqa: UP007
+
+
 # --- sections ----------------------------------------------------------------------------------------------------
 
 class Window(_Model):
@@ -421,20 +533,38 @@ class Bearings(_Model):
         """Ball radius r_b of each bearing [mm]."""
         return {n: self.bearing(n).ball_diameter_mm / 2 for n in self.names}
 
-    def max_lengths_mm(self) -> dict:
-        """Longest outer-race defect each bearing holds, a 90 deg span [mm] (``OuterRaceDefect.check_fits``)."""
-        return {n: 0.25 * math.pi * self.bearing(n).r_outer_m * 1e3 for n in self.names}
+    def max_lengths_mm(self, kinds=("outer_race",)) -> dict:
+        """Longest defect each bearing holds on every surface of ``kinds`` (defect kinds), a 45 deg span of the
+        smallest of them [mm] (``check_fits`` of spallsim.gen.parameters' defects)."""
+        return {n: min(limit for limit, _ in self._spans_mm(n, kinds)) for n in self.names}
+
+    def _spans_mm(self, name: str, kinds) -> list:
+        """``(45 deg span [mm], surface)`` of each surface of ``kinds`` on bearing ``name``."""
+        b = self.bearing(name)
+        radius = {"outer_race": (b.r_outer_m, "the outer race"), "inner_race": (b.r_inner_m, "the inner race"),
+                  "ball": (b.r_ball_m, "the ball")}
+        return [(0.25 * math.pi * radius[k][0] * 1e3, radius[k][1]) for k in kinds]
 
 
 class Defect(_Model):
-    """The defect of every faulty sample (``OuterRaceDefect`` for ``outer_race``)."""
+    """The defect of every faulty sample: ``OuterRaceDefect``, ``InnerRaceDefect`` or ``BallDefect`` by class;
+    a ``multiple`` sample's two defects each draw their own values from these distributions."""
 
     length_mm: Annotated[Distribution, Bounds(0.0, 50.0, high_open=False, unit="mm")] = Field(
-        description="arc length along the rolling direction; below a 90 deg span of the outer race")
+        description="arc length along the rolling direction on the surface the defect is cut into; below a 45 deg "
+                    "span of the smallest surface of the classes drawn (outer race, inner race, ball)")
     depth_mm: Annotated[Distribution, Bounds(0.0, 10.0, high_open=False, unit="mm")] = Field(
-        description="depth below the raceway; below the smallest ball radius of the chosen bearings")
+        description="depth below the surface at the deepest point; below the smallest ball radius of the chosen "
+                    "bearings")
     angle_deg: Annotated[Distribution, Bounds(-180.0, 180.0, low_open=False, high_open=False, unit="deg")] = Field(
-        Fixed(value=0.0), description="angle of the defect's centre from the load-zone centre")
+        Fixed(value=0.0), description="angle of the defect's centre: races from the load-zone centre (an inner-race "
+                                      "defect's at the window start), a ball's from the outward radial direction")
+    profile: Annotated[NameDistribution, Names(PROFILE_NAMES)] = Field(
+        FixedName(value="rectangular"), description="depth profile along the rolling direction: sharp walls, walls "
+                                                    "sloped over `edge_fraction` of the length, or a half sine; a "
+                                                    "bare string or `{dist = \"choice\", values = [...]}`")
+    edge_fraction: Annotated[Distribution, Bounds(0.0, 0.5, low_open=False, unit="-")] = Field(
+        Fixed(value=0.1), description="length of each sloped wall as a fraction of the defect length (`sloped` only)")
 
 
 class Operating(_Model):
@@ -448,6 +578,36 @@ class Operating(_Model):
                                                   "of the same order follow it)")
     speed_ripple: Annotated[Distribution, Bounds(0.0, 0.2, low_open=False, unit="-")] = Field(
         Fixed(value=0.0), description="speed fluctuation: relative amplitude of a once-per-cage-revolution ripple")
+    load_angle_deg: Annotated[Distribution, Bounds(-180.0, 180.0, low_open=False, high_open=False, unit="deg")] = (
+        Field(Fixed(value=0.0), description="direction of the radial load from straight down, positive in the "
+                                            "direction of rotation"))
+    speed_profile: Annotated[NameDistribution, Names(SPEED_PROFILES)] = Field(
+        FixedName(value="constant"), description="shaft speed over the window: constant at `rpm`, a linear ramp "
+                                                 "whose mean is `rpm`, or `rpm` (1 + fluctuation sin(2 pi "
+                                                 "fluctuation_hz t + random phase)); a bare string or "
+                                                 "`{dist = \"choice\", values = [...]}`")
+    ramp_fraction: Annotated[Distribution, Bounds(-0.9, 2.0, unit="-")] = Field(
+        Fixed(value=0.0), description="`ramp` only: rpm_end / rpm_start - 1 (negative: a run-down)")
+    fluctuation: Annotated[Distribution, Bounds(0.0, 0.5, low_open=False, unit="-")] = Field(
+        Fixed(value=0.02), description="`sinusoid` only: relative amplitude of the speed fluctuation")
+    fluctuation_hz: Annotated[Distribution, Bounds(0.0, 100.0, high_open=False, unit="Hz")] = Field(
+        Fixed(value=1.0), description="`sinusoid` only: frequency of the speed fluctuation")
+
+    @_model_validator(mode="after")
+    def _speed_in_range(self):
+        lines = _speed_lines(self)
+        if lines:
+            raise SpecError(lines)
+        return self
+
+    def max_speed_factor(self) -> float:
+        """Largest ratio of the window's speed to ``rpm`` any sample can reach (1 for a constant speed)."""
+        factor, kinds = 1.0, self.speed_profile.possible()
+        if "ramp" in kinds:  # start = 2 rpm / (2 + f), end = start (1 + f): the largest at an end of f's support
+            factor = max(factor, *(max(2 / (2 + f), 2 * (1 + f) / (2 + f)) for f in self.ramp_fraction.support()))
+        if "sinusoid" in kinds:
+            factor = max(factor, 1 + self.fluctuation.support()[1])
+        return factor
 
 
 class RandomSplit(_Model):
@@ -561,7 +721,8 @@ class CorpusSpec(_Model):
             if faulty:
                 raise SpecError([((), _NO_VALUE, f"is missing; it is required because faults.{faulty[0]} > 0")])
             return value
-        lines = [] if bearings is None else _defect_fit_lines(value.depth_mm, value.length_mm, bearings)
+        lines = [] if bearings is None else _defect_fit_lines(value.depth_mm, value.length_mm, bearings,
+                                                               _defect_kinds(faults))
         if lines:
             raise SpecError(lines)
         return value
@@ -610,6 +771,12 @@ class CorpusSpec(_Model):
         rows = [np.random.default_rng(self.seed_sequence(i)).random(k) for i in ids]
         return np.array(rows).reshape(len(ids), k)
 
+    def _uniforms_2(self, ids: np.ndarray) -> np.ndarray:
+        """One row of the second stream's slot uniforms per sample (``_SLOTS_2``)."""
+        k = len(_SLOTS_2)
+        seqs = (np.random.SeedSequence(self.root_seed, spawn_key=(int(i), _SECOND_STREAM)) for i in ids)
+        return np.array([np.random.default_rng(q).random(k) for q in seqs]).reshape(len(ids), k)
+
     def plan(self, sample_ids=None) -> pd.DataFrame:
         """The sampling plan: one row per sample with its seed, split, class and parameters.
 
@@ -625,6 +792,15 @@ class CorpusSpec(_Model):
             ``defect_depth_mm`` [mm], ``defect_angle_deg`` [deg] (NaN for healthy samples), ``rpm`` [rev/min],
             ``load_n`` [N], ``duration_s`` [s], ``fs_hz`` [Hz]. Regenerate row i's stream with
             ``SeedSequence(seed_entropy, spawn_key=(seed_spawn_key,))``.
+
+            The first defect is ``defect_kind`` (the class, or the first of a ``multiple`` sample's pair) with
+            ``defect_length_mm`` ... and ``defect_profile``, ``defect_edge_fraction`` [-] (None/NaN for healthy
+            samples; the edge fraction NaN unless ``sloped``); ``defect_ball`` is the defective ball's index (NaN
+            without a ball defect); ``defect2_*`` the second defect of a ``multiple`` sample (None/NaN otherwise).
+            ``load_angle_deg`` [deg];
+            ``speed_profile`` with ``ramp_fraction`` (``ramp``), ``fluctuation``, ``fluctuation_hz`` [Hz],
+            ``fluctuation_phase_deg`` [deg] (``sinusoid``; NaN where they do not apply) and the speed at the
+            window's start and end, ``rpm_start``, ``rpm_end`` [rev/min].
 
         Notes
         -----
@@ -653,23 +829,93 @@ class CorpusSpec(_Model):
         cols["speed_ripple"] = self.operating.speed_ripple.ppf(u[:, s["speed_ripple"]])
         cols["duration_s"] = np.full(n, self.window.duration_s)
         cols["fs_hz"] = np.full(n, self.window.fs_hz)
+        cols.update(self._later_columns(ids, fault, bearing, cols))
         for k, (name, dist) in enumerate(self.sensor.items()):
             cols[name] = dist.ppf(u[:, _N_FIXED_SLOTS + k])
         frame = pd.DataFrame(cols)
+        for name in _NAME_COLUMNS:  # all-None columns (a healthy row alone) get the dtype of the other names
+            frame[name] = frame[name].astype(frame["fault"].dtype)
         frame["split"] = self.splits.assign(frame, u[:, s["split"]])
         return frame
+
+    def _later_columns(self, ids, fault, bearing, cols) -> dict:
+        """The plan columns drawn from the second stream: defect kinds, profiles, ball, load angle, speed."""
+        v, s, n, d = self._uniforms_2(ids), _SLOTS_2, len(ids), self.defect
+        pairs = np.asarray(MULTIPLE_PAIRS, dtype=object)[_pick(v[:, s["pair"]], [1.0] * len(MULTIPLE_PAIRS))]
+        multiple, faulty = fault == MULTIPLE, fault != HEALTHY
+        kind = np.where(multiple, pairs[:, 0], np.where(faulty, fault, None)).astype(object)
+        kind2 = np.where(multiple, pairs[:, 1], None).astype(object)
+
+        def draw(key, slot, mask):  # a number for the rows in mask, NaN elsewhere
+            return np.where(mask, getattr(d, key).ppf(v[:, s[slot]]), np.nan) if d else np.full(n, np.nan)
+
+        def profile(slot, mask):  # a profile name for the rows in mask, None elsewhere
+            return np.where(mask, d.profile.pick(v[:, s[slot]]), None) if d else np.full(n, None, dtype=object)
+
+        first, second = profile("profile", faulty), profile("profile_2", multiple)
+        n_balls = {name: self.bearings.bearing(name).n_balls for name in self.bearings.names}
+        balls = np.array([n_balls[b] for b in bearing], dtype=float).reshape(n)
+        has_ball = (kind == "ball") | (kind2 == "ball")
+        out = {
+            "defect_kind": kind, "defect_profile": first,
+            "defect_edge_fraction": draw("edge_fraction", "edge_fraction", first == "sloped"),
+            "defect_ball": np.where(has_ball, np.minimum(np.floor(v[:, s["ball"]] * balls), balls - 1), np.nan),
+            "defect2_kind": kind2, "defect2_length_mm": draw("length_mm", "length_2", multiple),
+            "defect2_depth_mm": draw("depth_mm", "depth_2", multiple),
+            "defect2_angle_deg": draw("angle_deg", "angle_2", multiple),
+            "defect2_profile": second,
+            "defect2_edge_fraction": draw("edge_fraction", "edge_fraction_2", second == "sloped"),
+        }
+        op, rpm, duration = self.operating, cols["rpm"], self.window.duration_s
+        out["load_angle_deg"] = op.load_angle_deg.ppf(v[:, s["load_angle"]])
+        speed = op.speed_profile.pick(v[:, s["speed_profile"]])
+        ramp, sine = speed == "ramp", speed == "sinusoid"
+        f = op.ramp_fraction.ppf(v[:, s["ramp_fraction"]])
+        a = op.fluctuation.ppf(v[:, s["fluctuation"]])
+        hz = op.fluctuation_hz.ppf(v[:, s["fluctuation_hz"]])
+        phase = -180.0 + 360.0 * v[:, s["fluctuation_phase"]]
+        start = 2.0 * rpm / (2.0 + f)  # the ramp's mean (start + end) / 2 is rpm
+        sin0, sin1 = np.sin(np.radians(phase)), np.sin(2 * np.pi * hz * duration + np.radians(phase))
+        out.update({
+            "speed_profile": speed, "ramp_fraction": np.where(ramp, f, np.nan),
+            "fluctuation": np.where(sine, a, np.nan), "fluctuation_hz": np.where(sine, hz, np.nan),
+            "fluctuation_phase_deg": np.where(sine, phase, np.nan),
+            "rpm_start": np.where(ramp, start, np.where(sine, rpm * (1 + a * sin0), rpm)),
+            "rpm_end": np.where(ramp, start * (1 + f), np.where(sine, rpm * (1 + a * sin1), rpm)),
+        })
+        return out
 
     def to_toml(self) -> str:
         """The spec as TOML that :func:`load_spec` reads back equal (for dataset cards)."""
         return f"# spallsim corpus spec {self.name!r}\n" + _toml_document(self.model_dump(exclude_none=True))
 
 
-def _defect_fit_lines(depth, length, bearings: Bearings) -> list:
-    """Error lines if the defect can reach the ball radius or a 90 deg span on one of the bearings."""
+def _defect_kinds(faults) -> tuple:
+    """The defect kinds (surfaces) the classes with a non-zero share cut defects into."""
+    classes = {k for k, v in (faults or {}).items() if v > 0}
+    kinds = tuple(k for k in DEFECT_KINDS if k in classes or MULTIPLE in classes)
+    return kinds or ("outer_race",)  # no faulty class: the check the outer race would need
+
+
+def _defect_fit_lines(depth, length, bearings: Bearings, kinds=("outer_race",)) -> list:
+    """Error lines if the defect can reach the ball radius, or a 45 deg span of the smallest surface of ``kinds``,
+    on one of the bearings."""
     lines = [] if depth is None else _fit_lines("depth_mm", depth, bearings.ball_radii_mm(), "the ball radius")
-    if length is not None:
-        lines += _fit_lines("length_mm", length, bearings.max_lengths_mm(), "a 90 deg span of the outer race")
+    if length is not None and kinds:
+        limits = bearings.max_lengths_mm(kinds)
+        surface = min(bearings._spans_mm(min(limits, key=limits.get), kinds))[1]
+        lines += _fit_lines("length_mm", length, limits, f"a 45 deg span of {surface}")
     return lines
+
+
+def _speed_lines(operating: Operating) -> list:
+    """Error lines if a speed profile can take the shaft speed beyond its range."""
+    factor = operating.max_speed_factor()
+    path, value = operating.rpm.upper_item()
+    if factor == 1.0 or value * factor < 60000.0:
+        return []
+    return [(("rpm",) + path, value, f"is out of range with this speed profile: the window reaches "
+                                     f"{value * factor:.6g} rev/min (x{factor:.4g}); valid range is (0, 60000)")]
 
 
 def _holdout_lines(split: HoldoutSplit, dist) -> list:
@@ -703,7 +949,11 @@ def _cross_check_lines(data) -> list[str]:
     bearings = _valid_or_none(_BEARINGS, {"names": names} if isinstance(names, list) else names)
     defect, operating = raw("defect"), raw("operating")
     depth, length = (_valid_or_none(_DIST, defect[k]) if k in defect else None for k in ("depth_mm", "length_mm"))
-    lines = [(("defect",) + p, v, m) for p, v, m in _defect_fit_lines(depth, length, bearings)] if bearings else []
+    faults = data.get("faults") if isinstance(data.get("faults"), dict) else {}
+    faults = {k: v for k, v in faults.items() if k in FAULT_CLASSES and isinstance(v, (int, float))}
+    kinds = _defect_kinds(faults)
+    lines = [(("defect",) + p, v, m) for p, v, m in _defect_fit_lines(depth, length, bearings, kinds)] if bearings \
+        else []
     split = _valid_or_none(_HOLDOUT, data.get("splits"))
     if split is not None:
         source = defect.get("length_mm") if split.by == "defect_length_mm" else operating.get(split.by)
@@ -846,6 +1096,12 @@ def _walk(loc) -> tuple[list, object]:
     return path, _unwrap(tp)
 
 
+def _is_names(tp) -> bool:
+    """Whether ``tp`` is the union of the name distributions."""
+    tags = _tags(tp)
+    return bool(tags) and set(tags.values()) <= set(NAME_MODELS)
+
+
 _TYPE_MESSAGES = {
     "float_type": "is not a number", "finite_number": "is not a finite number", "int_type": "is not an integer",
     "string_type": "is not a string", "list_type": "is not a list", "tuple_type": "is not a list",
@@ -873,7 +1129,8 @@ def _error_lines(err: dict) -> list[str]:
         tags = list(_tags(tp))
         if typ == "union_tag_invalid":
             return [_line(path + [key], err["ctx"]["tag"], _unknown(err["ctx"]["tag"], tags))]
-        bare = " (or give a bare number for a fixed value)" if key == "dist" else ""
+        bare = "" if key != "dist" else (" (or give a bare string for a fixed name)" if _is_names(tp) else
+                                         " (or give a bare number for a fixed value)")
         return [_line(path + [key], _NO_VALUE, f"is missing; valid values are {', '.join(map(repr, tags))}{bare}")]
     if typ == "literal_error" and tp is not None and get_origin(tp) is Literal:
         return [_line(path, value, _unknown(value, get_args(tp)))]
@@ -881,7 +1138,8 @@ def _error_lines(err: dict) -> list[str]:
         return [_line(path, _NO_VALUE, "is missing (required)")]
     if typ in _TYPE_MESSAGES:
         is_dist = "fixed" in _tags(tp) and typ in ("dict_type", "model_type", "model_attributes_type")
-        return [_line(path, value, "is neither a number nor a {dist = ...} table" if is_dist
+        what = "a name" if _is_names(tp) else "a number"
+        return [_line(path, value, f"is neither {what} nor a {{dist = ...}} table" if is_dist
                       else _TYPE_MESSAGES[typ])]
     message = str(error) if error is not None else err["msg"][0].lower() + err["msg"][1:]
     if not path:  # a whole-spec check: its message names the fields itself, the input is the whole document
@@ -943,6 +1201,8 @@ def _bounds_of(annotation, metadata=()) -> Bounds | None:
 def _type_text(tp) -> str:
     tp = _unwrap(tp)
     origin = get_origin(tp)
+    if _is_names(tp):
+        return "name distribution"
     if _tags(tp):
         return "distribution" if "fixed" in _tags(tp) else "table"
     if origin is Literal:
@@ -968,11 +1228,19 @@ def _default_text(field) -> str:
     return "none" if value is None else f"`{_toml_value(value)}`"
 
 
+def _names_of(annotation, metadata=()) -> Names | None:
+    found = [m for m in metadata if isinstance(m, Names)]
+    while not found and get_origin(annotation) is Annotated:
+        found = [m for m in annotation.__metadata__ if isinstance(m, Names)]
+        annotation = get_args(annotation)[0]
+    return found[0] if found else None
+
+
 def _row(section: str, key: str, field, annotation=None) -> str:
     annotation = field.annotation if annotation is None else annotation
-    bounds = _bounds_of(annotation, field.metadata)
+    bounds, names = _bounds_of(annotation, field.metadata), _names_of(annotation, field.metadata)
     unit = f"[{bounds.unit}] " if bounds and bounds.unit else ""
-    rng = unit + (bounds.text() if bounds else "")
+    rng = unit + (bounds.text() if bounds else names.text() if names else "")
     return _md_row(section, f"`{key}`", _type_text(annotation), rng.strip() or "–", _default_text(field),
                    field.description or "")
 
@@ -1009,4 +1277,6 @@ def spec_table_markdown() -> str:
     rows = ["| section | key | type | unit / range | default | meaning |", "|---|---|---|---|---|---|"] + top + sections
     for model in DIST_MODELS:
         rows += _section_rows(f'distribution `{model.model_fields["dist"].default}`', model)
+    for model in NAME_MODELS:
+        rows += _section_rows(f'name distribution `{model.model_fields["dist"].default}`', model)
     return "\n".join(rows) + "\n"
