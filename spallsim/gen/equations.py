@@ -95,22 +95,6 @@ def hertz(k, d):
 
 
 @nb.njit(inline="always", fastmath=FASTMATH)
-def speed_factor(Y, P, SPD, l):
-    """Phi' = omega(tau) / omega_nominal (1 + a sin(theta + phi)): the speed profile, interpolated
-    linearly in its uniform table SPD[:, l], times the ripple locked to the cage angle theta.
-
-    RIP_S = a cos(phi) and RIP_C = a sin(phi) multiply the cage phasor (cos theta, sin theta), so the
-    ripple needs no state of its own.
-    """
-    ic = Y.shape[0] - N_EXTRA
-    x = max(Y[ic + 2, l], 0.0) * P[SPD_INV_DT, l]
-    i = min(int(x), SPD.shape[0] - 2)
-    frac = min(x - i, 1.0)
-    f = SPD[i, l] + (SPD[i + 1, l] - SPD[i, l]) * frac
-    return f * (1.0 + P[RIP_S, l] * Y[ic + 1, l] + P[RIP_C, l] * Y[ic, l])
-
-
-@nb.njit(inline="always", fastmath=FASTMATH)
 def ball_direction(Y, CA, SA, j, l):
     """Unit vector (c, s) from the bearing centre to ball j: the cage phasor turned by its angle."""
     ic = Y.shape[0] - N_EXTRA
@@ -363,8 +347,15 @@ def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
     nv = (Y.shape[0] - N_EXTRA) // 2
     nball = nv - 3
     ic = 2 * nv
+    last_knot = SPD.shape[0] - 2
     for l in range(LANES):
-        f = speed_factor(Y, P, SPD, l)
+        # Phi' = omega(tau) / omega_nominal (1 + a sin(theta + phi)): the speed profile, interpolated in its
+        # uniform table, times the ripple locked to the cage angle theta (RIP_S = a cos(phi) and
+        # RIP_C = a sin(phi) multiply the cage phasor, so the ripple needs no state of its own)
+        x = max(Y[ic + 2, l], 0.0) * P[SPD_INV_DT, l]
+        i = min(int(x), last_knot)
+        f = SPD[i, l] + (SPD[i + 1, l] - SPD[i, l]) * min(x - i, 1.0)
+        f *= 1.0 + P[RIP_S, l] * Y[ic + 1, l] + P[RIP_C, l] * Y[ic, l]
         W[W_OM, 0, l] = P[OMEGA, l] * f
         W[W_OM, 1, l] = f
         # ball forces on the inner race accumulate straight into its acceleration rows; fewer memory

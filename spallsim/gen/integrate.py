@@ -209,8 +209,10 @@ def _error_norm(K, w, h, inv_scale, err):
     """RMS over states of the embedded error estimate, in units of the allowed error, per lane.
 
     RK4's estimate, h (k4 - k5) / 6, weighs only K[3] and K[6]: summing just those is measured faster.
+    The last two rows, time (integrated exactly) and the speed phase (smooth, its error orders below any
+    allowed), are left out, so that the tolerance means what it meant before they existed.
     """
-    ns = inv_scale.shape[0]
+    ns = inv_scale.shape[0] - 2
     for l in range(LANES):
         err[l] = 0.0
     two_terms = w[0] == 0.0 and w[1] == 0.0 and w[2] == 0.0 and w[4] == 0.0 and w[5] == 0.0
