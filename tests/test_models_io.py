@@ -100,6 +100,9 @@ def test_size_model_refuses_another_bearing(quick_corpus, tmp_path):
     with pytest.raises(ValueError, match="bearing geometry .* is not one EnvelopeRegressor was trained on"):
         est.predict(rows.assign(n_balls=b.n_balls, ball_diameter_mm=b.ball_diameter_mm,
                                 pitch_diameter_mm=b.pitch_diameter_mm))
+    # trained on outer-race defects: an inner-race length is another quantity
+    with pytest.raises(ValueError, match="fault='inner_race' is not a class EnvelopeRegressor was trained on"):
+        est.predict(rows.assign(fault="inner_race"))
 
 
 def test_metrics_against_hand_computed_values():

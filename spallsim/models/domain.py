@@ -60,13 +60,17 @@ def training_domain(X) -> dict:
     -------
     dict
         ``fs_hz`` (sorted distinct rates [Hz]), ``window_s`` ([shortest, longest] window [s]) and
-        ``bearings`` (distinct geometries as lists in :data:`GEOMETRY` order); JSON-serialisable.
+        ``bearings`` (distinct geometries as lists in :data:`GEOMETRY` order) and, where ``X`` has the
+        ``fault`` column, ``faults`` (its distinct classes); JSON-serialisable.
     """
     fs = X["fs_hz"].to_numpy(float)
     seconds = np.array([len(s) for s in X["signal"]]) / fs if "signal" in X else X["duration_s"].to_numpy(float)
     geometry = sorted({tuple(_geometry(r)) for r in X[list(GEOMETRY)].itertuples(index=False)})
-    return {"fs_hz": sorted({float(f) for f in fs}), "window_s": [float(seconds.min()), float(seconds.max())],
-            "bearings": [list(g) for g in geometry]}
+    domain = {"fs_hz": sorted({float(f) for f in fs}), "window_s": [float(seconds.min()), float(seconds.max())],
+              "bearings": [list(g) for g in geometry]}
+    if "fault" in X:
+        domain["faults"] = sorted({str(f) for f in X["fault"]})
+    return domain
 
 
 def check_domain(domain: dict, X, model: str, *, bearings: bool) -> None:
@@ -80,11 +84,13 @@ def check_domain(domain: dict, X, model: str, *, bearings: bool) -> None:
     model : str
         The model's name, for the message.
     bearings : bool
-        Also require each row's geometry to be one the model was trained on (size models).
+        Also require each row's geometry, and its fault class where ``X`` has one, to be one the model was
+        trained on (size models: a length means something else on another bearing or component).
     """
     rates = np.asarray(domain["fs_hz"])
     lo, hi = domain["window_s"]
     known = {tuple(g) for g in domain["bearings"]}
+    faults = {"healthy", *domain["faults"]} if bearings and "faults" in domain and "fault" in X else None
     for i, r in enumerate(X[["signal", "fs_hz", *GEOMETRY]].itertuples(index=False)):
         if not np.any(np.isclose(r.fs_hz, rates, rtol=1e-6)):
             raise ValueError(f"row {i}: fs_hz={r.fs_hz:g} is not a rate {model} was trained on; valid values are "
@@ -94,6 +100,9 @@ def check_domain(domain: dict, X, model: str, *, bearings: bool) -> None:
             raise ValueError(f"row {i}: window_s={seconds:g} is outside the window lengths {model} was trained on; "
                              f"valid range is [{lo:g}, {hi:g}] s (cut the recording into such windows)")
         g = tuple(_geometry(r))
+        if faults is not None and X["fault"].iloc[i] not in faults:
+            raise ValueError(f"row {i}: fault={X['fault'].iloc[i]!r} is not a class {model} was trained on; valid "
+                             f"values are {', '.join(map(repr, domain['faults']))}")
         if bearings and g not in known:
             names = dict(zip(GEOMETRY, g, strict=True))
             raise ValueError(f"row {i}: bearing geometry {names} is not one {model} was trained on; valid values "

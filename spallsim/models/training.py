@@ -39,9 +39,11 @@ def make_estimator(model: str, task: str, random_state: int = 0, progress: bool 
 
 
 def task_rows(frame, task: str):
-    """The rows a task learns from and is scored on, and their targets: size models see faulty rows only."""
+    """The rows a task learns from and is scored on, and their targets: size models see the rows with one
+    defect only (a ``multiple`` row's length is its first defect's)."""
     if task == "size":
-        frame = frame[np.isfinite(frame["defect_length_mm"].to_numpy(float))].reset_index(drop=True)
+        one = np.isfinite(frame["defect_length_mm"].to_numpy(float)) & (frame["fault"] != "multiple").to_numpy()
+        frame = frame[one].reset_index(drop=True)
     return frame, frame[TASKS[task]].to_numpy()
 
 
