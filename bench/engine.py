@@ -100,7 +100,7 @@ def solve_ivp_acceleration(case: Case, duration_s: float):
     def f(_t, y):
         # the kernel's lane count is fixed: lanes 1.. hold copies and cost ~0.5 us of each call's ~10 us
         Y[:] = y[:, None]
-        ig.update_slots(Y, ki.CA, ki.SA, ki.GE, slot, True)
+        ig.update_slots(Y, ki.CA, ki.SA, ki.GE, slot, True, np.zeros(eq.LANES))
         eq.rhs(Y, *ki.kernel(), slot, dY, diag, W)
         return dY[:, 0].copy()
 

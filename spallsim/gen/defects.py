@@ -56,7 +56,8 @@ def _polyline(defect, r_surface: float, outward: float, sign: float) -> np.ndarr
     return rows
 
 
-def entries(case, k_inner: float, k_outer: float, omega_cage: float, omega_shaft: float, omega_spin: float):
+def entries(case, k_inner: float, k_outer: float, omega_cage: float, omega_shaft: float, omega_spin: float,
+            top_factor: float = 1.0):
     """Kernel rows of a case's defects.
 
     Parameters
@@ -88,17 +89,20 @@ def entries(case, k_inner: float, k_outer: float, omega_cage: float, omega_shaft
             kinds = [(eq.KIND_OUTER, centre - half, 0.0, 1.0, k_outer, b.r_ball_m)]
             poly = _polyline(d, b.r_outer_m, 1.0, 1.0)
             rel.append(omega_cage)
+            speed = omega_cage
         elif isinstance(d, InnerRaceDefect):
             # the race overtakes the balls: they meet its leading (counter-clockwise) edge first
             kinds = [(eq.KIND_INNER, centre + half, omega_shaft, -1.0, k_inner, b.r_ball_m)]
             poly = _polyline(d, b.r_inner_m, -1.0, -1.0)
             rel.append(omega_shaft - omega_cage)
+            speed = omega_shaft - omega_cage
         elif isinstance(d, BallDefect):
             # the contact directions turn forwards against the spinning ball: its trailing edge first
             phi0 = math.radians(d.angle_deg) - half
             kinds = [(eq.KIND_BALL_OUT, phi0, omega_spin, 1.0, k_outer, b.r_outer_m),
                      (eq.KIND_BALL_IN, phi0, omega_spin, 1.0, k_inner, b.r_inner_m)]
             poly = _polyline(d, b.r_ball_m, -1.0, 1.0)
+            speed = abs(omega_spin)
         else:
             raise ValueError(f"defect={d!r} is not a defect")
         for kind, phi0, rate, sign, k, rq in kinds:
@@ -107,6 +111,7 @@ def entries(case, k_inner: float, k_outer: float, omega_cage: float, omega_shaft
             row[eq.GE_C0], row[eq.GE_S0], row[eq.GE_PHI0] = math.cos(phi0), math.sin(phi0), phi0
             row[eq.GE_RATE], row[eq.GE_SIGN], row[eq.GE_NV] = rate, sign, len(poly)
             row[eq.GE_K], row[eq.GE_RQ], row[eq.GE_DEFECT] = k, rq, index
+            row[eq.GE_REL] = speed * top_factor
             first, last = poly[0, [eq.V_C, eq.V_S]], poly[-1, [eq.V_C, eq.V_S]]
             if kind == eq.KIND_OUTER:  # the fixed race: directions in space
                 rot = np.array([[math.cos(phi0), -math.sin(phi0)], [math.sin(phi0), math.cos(phi0)]])

@@ -59,8 +59,9 @@ KIND_NONE, KIND_OUTER, KIND_INNER, KIND_BALL_OUT, KIND_BALL_IN = 0, 1, 2, 3, 4
 # GE_E0C .. GE_E1S: directions of the first and last vertex in the body frame (for the fixed outer
 # race: in space), for a quick test of whether a contact direction lies inside the span.
 GE_KIND, GE_BALL, GE_C0, GE_S0, GE_PHI0, GE_RATE, GE_SIGN, GE_NV, GE_K, GE_RQ, GE_DEFECT, GE_SLOT0, GE_NSLOT = range(13)
-GE_E0C, GE_E0S, GE_E1C, GE_E1S = 13, 14, 15, 16
-N_GE = 17
+# GE_REL: the fastest angular speed [rad/s] of a contact direction over the defect (bounds a step's motion).
+GE_E0C, GE_E0S, GE_E1C, GE_E1S, GE_REL = 13, 14, 15, 16, 17
+N_GE = 18
 # Vertices GV[entry, vertex, field, lane]: direction (cos, sin) and radius in the body frame, the
 # vertex's role, and whether the face to the next vertex is an arc, and that face's role.
 V_C, V_S, V_R, V_ROLE, F_ARC, F_ROLE = range(6)
@@ -75,9 +76,9 @@ X_EN, X_EX, D_EN, D_BOT, D_EX, D_ANY, Q_EN, Q_BOT, Q_EX = range(9)
 N_DIAG = 9
 OUTSIDE = -1.0  # deflection reported for a contact that cannot exist (outside the defect)
 
-# Work rows W[row, ball, lane] the defect pass leaves for the ball loop: raceway contacts kept (1) or
-# replaced by the defect's (0), extra radial force on the ball [N], whether it touches a defect;
-# W[OM_ROW, 0 / 1, lane] hold the cage speed [rad/s] and Phi'.
+# Work rows W[row, ball, lane] of the defect pass, per ball under a defect: raceway contacts kept (1) or
+# replaced by the defect's (0), the defects' radial force on the ball [N], whether it touches a defect;
+# W[W_OM, 0 / 1, lane] hold the cage speed [rad/s] and Phi'.
 W_MIN, W_MOUT, W_FR, W_TOUCH, W_OM = 0, 1, 2, 3, 4
 N_W = 5
 
@@ -149,14 +150,23 @@ def _vertex(bc, bs, r, ox, oy, cr, sr):
 @nb.njit(**JIT)
 def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
     """Contacts of every active slot's ball with its defect entry (see
-    :func:`spallsim.gen.integrate.update_slots`): forces into W and the inner race's rows of dY,
-    diagnostics into diag.
+    :func:`spallsim.gen.integrate.update_slots`), as corrections to what the ball loop gave the ball and
+    the inner race (raceway contacts only), and diagnostics into diag.
 
-    A function of its own, called once per right-hand side (inlined into it, its scalar code slowed
-    the vectorised ball loop down 2x), and written out in one body (see :func:`body_frame`).
+    Corrections, so that the vectorised ball loop stays free of defect work; a function of its own,
+    called once per right-hand side (inlined into it, its scalar code slowed the ball loop down 2x),
+    and written out in one body (see :func:`body_frame`).
     """
     nv = (Y.shape[0] - N_EXTRA) // 2
     ic = 2 * nv
+    for k in range(slot.shape[0]):
+        for l in range(LANES):
+            if slot[k, 2, l]:
+                j = slot[k, 0, l]
+                W[W_MIN, j, l] = 1.0
+                W[W_MOUT, j, l] = 1.0
+                W[W_FR, j, l] = 0.0
+                W[W_TOUCH, j, l] = 0.0
     for k in range(slot.shape[0]):
         for l in range(LANES):
             if not slot[k, 2, l]:
@@ -303,6 +313,40 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
             diag[k, Q_EN, l] = q0
             diag[k, Q_BOT, l] = q1
             diag[k, Q_EX, l] = q2
+    # The ball loop gave every ball its raceway contacts: take back those a defect replaced, add the
+    # defects' forces, and damp while the ball touches anything (once per ball: W_FR marks it done).
+    for k in range(slot.shape[0]):
+        for l in range(LANES):
+            j = slot[k, 0, l]
+            if not slot[k, 2, l]:
+                continue
+            m_in = W[W_MIN, j, l]
+            m_out = W[W_MOUT, j, l]
+            if (m_in == 1.0) & (m_out == 1.0) & (W[W_FR, j, l] == 0.0) & (W[W_TOUCH, j, l] == 0.0):
+                continue  # no defect under this ball: the ball loop was right
+            c0 = Y[ic, l]
+            s0 = Y[ic + 1, l]
+            c = c0 * CA[j, l] - s0 * SA[j, l]
+            s = s0 * CA[j, l] + c0 * SA[j, l]
+            rho = P[RHO_NOM, l] + Y[3 + j, l]
+            dx = rho * c - Y[0, l]
+            dy = rho * s - Y[1, l]
+            d2 = dx * dx + dy * dy
+            inv_dist = 1.0 / np.sqrt(d2)
+            d_in = P[R_I, l] + P[R_B, l] - d2 * inv_dist
+            d_out = Y[3 + j, l]
+            q_in = hertz(P[K_IN, l], d_in) * inv_dist * (1.0 - m_in)
+            dY[nv, l] += q_in * dx
+            dY[nv + 1, l] += q_in * dy
+            loop_touch = 1.0 if (d_in > 0.0) | (d_out > 0.0) else 0.0
+            touch = 1.0 if (d_in * m_in > 0.0) | (d_out * m_out > 0.0) | (W[W_TOUCH, j, l] > 0.0) else 0.0
+            dY[nv + 3 + j, l] += P[IM_B, l] * (
+                -q_in * (dx * c + dy * s) + hertz(P[K_OUT, l], d_out) * (1.0 - m_out) + W[W_FR, j, l]
+                + (loop_touch - touch) * P[C_ROL, l] * Y[nv + 3 + j, l])
+            W[W_MIN, j, l] = 1.0  # done: another slot of the same ball finds the defaults
+            W[W_MOUT, j, l] = 1.0
+            W[W_FR, j, l] = 0.0
+            W[W_TOUCH, j, l] = 0.0
 
 
 @nb.njit(**JIT)
@@ -329,7 +373,7 @@ def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
     diag : ndarray, shape (n_slot, N_DIAG, L)
         Output: contact diagnostics of the active slots (for event detection and traces).
     W : ndarray, shape (N_W, nb, L)
-        Work space; on return W_MIN / W_MOUT say which raceway contacts a defect replaced.
+        Work space of the defect pass.
 
     Notes
     -----
@@ -364,32 +408,23 @@ def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
         dY[nv + 1, l] = 0.0
     for j in range(nball):
         for l in range(LANES):
-            W[W_MIN, j, l] = 1.0
-            W[W_MOUT, j, l] = 1.0
-            W[W_FR, j, l] = 0.0
-            W[W_TOUCH, j, l] = 0.0
+            c, s, rho, dx, dy, inv_dist, d_in = ball_contact(Y, P, CA, SA, j, l)
+            d_out = Y[3 + j, l]
+            q_in = hertz(P[K_IN, l], d_in) * inv_dist
+            dY[nv, l] -= q_in * dx
+            dY[nv + 1, l] -= q_in * dy
+            touch = 1.0 if (d_in > 0.0) | (d_out > 0.0) else 0.0
+            om = W[W_OM, 0, l]
+            ud = Y[nv + 3 + j, l]
+            dY[3 + j, l] = ud
+            dY[nv + 3 + j, l] = (rho * om * om - P[GRAV, l] * s + P[IM_B, l] * (
+                q_in * (dx * c + dy * s) - hertz(P[K_OUT, l], d_out) - touch * P[C_ROL, l] * ud))
     active = 0
     for k in range(slot.shape[0]):
         for l in range(LANES):
             active += slot[k, 2, l]
     if active:  # the call itself costs ~20 % of a right-hand side (reference counts of its arrays)
         defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W)
-    for j in range(nball):
-        for l in range(LANES):
-            c, s, rho, dx, dy, inv_dist, d_in = ball_contact(Y, P, CA, SA, j, l)
-            d_out = Y[3 + j, l]
-            m_in = W[W_MIN, j, l]
-            m_out = W[W_MOUT, j, l]
-            q_in = hertz(P[K_IN, l], d_in) * inv_dist * m_in
-            dY[nv, l] -= q_in * dx
-            dY[nv + 1, l] -= q_in * dy
-            touch = 1.0 if ((d_in * m_in > 0.0) | (d_out * m_out > 0.0) | (W[W_TOUCH, j, l] > 0.0)) else 0.0
-            om = W[W_OM, 0, l]
-            ud = Y[nv + 3 + j, l]
-            dY[3 + j, l] = ud
-            dY[nv + 3 + j, l] = (rho * om * om - P[GRAV, l] * s + P[IM_B, l] * (
-                q_in * (dx * c + dy * s) - hertz(P[K_OUT, l], d_out) * m_out - touch * P[C_ROL, l] * ud
-                + W[W_FR, j, l]))
     for l in range(LANES):
         x = Y[0, l]
         y = Y[1, l]

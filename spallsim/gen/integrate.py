@@ -31,6 +31,7 @@ from spallsim.gen.equations import (
     GE_NSLOT,
     GE_PHI0,
     GE_RATE,
+    GE_REL,
     GE_SIGN,
     GE_SLOT0,
     IM_R,
@@ -95,7 +96,8 @@ ST_ACCEPTED, ST_REJECTED, ST_FAILED, ST_FAIL_T = 0, 1, 2, 3
 N_STAT = 4
 
 LOG_1E_4 = math.log(1e-4)  # the PI controller's memory of the last error, floored
-SLOT_MARGIN_RAD = 0.02  # a ball this close before the entry edge already gets edge contacts
+SLOT_MARGIN_RAD = 0.02  # a ball this close before the entry edge already holds a slot
+ACTIVE_PAD_RAD = 2e-3  # a slot this close to its span (beyond the step's motion) is evaluated
 
 
 @nb.njit(inline="always", fastmath=True)
@@ -108,18 +110,18 @@ def _turned(kind, phi0, rate, phase, c, s, e0c, e0s):
 
 
 @nb.njit(**JIT)
-def update_slots(Y, CA, SA, GE, slot, search):
+def update_slots(Y, CA, SA, GE, slot, search, h):
     """(ball, entry, active) triples of the balls that may touch a defect during the next step.
 
     A ball defect's entry holds its ball. A race defect's entry holds consecutive balls, from the one
     whose direction entered its span most recently or comes within SLOT_MARGIN_RAD of entering, on
     in the direction of travel over the defect: with ``search`` that ball is found among all, else
     the slots move on by one ball when the next comes within the margin (consecutive steps).
-    A slot is active while its contact direction lies within SLOT_MARGIN_RAD of the span: the step
-    size keeps a direction from crossing the margin within one step, so an inactive slot cannot touch
-    its defect during the step, and an active one is evaluated at least one step before it enters.
-    The ball's cage direction stands in for the contact direction (they differ by the inner race's
-    offset over its radius, ~1e-4 rad, well inside the margin). Unused slots get entry -1.
+    A slot is active while its contact direction lies within ACTIVE_PAD_RAD plus 1.5 times its motion
+    during the coming step (of length ``h`` per lane) of the span: an inactive slot cannot touch its
+    defect during the step, and an active one is evaluated at least one step before it enters. The
+    ball's cage direction stands in for the contact direction (they differ by the inner race's offset
+    over its radius, ~1e-4 rad, inside the pad). Unused slots get entry -1.
 
     One body without calls: numba's reference counts on the array arguments of called functions
     cost more than the work (see :func:`spallsim.gen.equations.body_frame`).
@@ -160,6 +162,7 @@ def update_slots(Y, CA, SA, GE, slot, search):
                 ec, es = _turned(kind, phi0, rate, phase, c, s, GE[e, GE_E0C, l], GE[e, GE_E0S, l])
                 if (sign * (ec * s - es * c) > -sin_margin) & (ec * c + es * s > 0.0):
                     first = j
+            band = ACTIVE_PAD_RAD + 1.5 * GE[e, GE_REL, l] * h[l]
             for k in range(int(GE[e, GE_NSLOT, l])):
                 j = (first + int(sign) * k) % nball
                 c = Y[ic, l] * CA[j, l] - Y[ic + 1, l] * SA[j, l]
@@ -171,8 +174,8 @@ def update_slots(Y, CA, SA, GE, slot, search):
                     s = -s
                 slot[a + k, 0, l] = j
                 slot[a + k, 1, l] = e
-                slot[a + k, 2, l] = ((sign * (e0c * s - e0s * c) > -sin_margin)
-                                     & (sign * (c * e1s - s * e1c) > -sin_margin) & (c * e0c + s * e0s > 0.0))
+                slot[a + k, 2, l] = ((sign * (e0c * s - e0s * c) > -band) & (sign * (c * e1s - s * e1c) > -band)
+                                     & (c * e0c + s * e0s > 0.0))
 
 
 @nb.njit(**JIT)
@@ -360,7 +363,7 @@ def integrate_group(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h
     rc = np.empty((dense_rows.shape[0], 5))
     val = np.empty(dense_rows.shape[0])
 
-    update_slots(Y, CA, SA, GE, slot, True)
+    update_slots(Y, CA, SA, GE, slot, True, h)
     rhs(Y, P, CA, SA, SPD, GE, GV, slot, K[0], diag, W)
     for l in range(L):
         for k in range(n_slot):
@@ -385,7 +388,7 @@ def integrate_group(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h
             n_active += active[l]
         if n_active == 0:
             break
-        update_slots(Y, CA, SA, GE, slot, False)
+        update_slots(Y, CA, SA, GE, slot, False, hs)
         for s in range(n_inner):
             _stage(Y, K, tab, s, hs, Yt)
             rhs(Yt, P, CA, SA, SPD, GE, GV, slot, K[s + 1], diag, W)

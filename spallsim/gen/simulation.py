@@ -323,7 +323,8 @@ def _case_columns(case: Case, t_end: float):
         p[eq.SPD_INV_DT] = 1.0 / SPEED_TABLE_DT_S
     omega_shaft = 2 * math.pi * op.rpm / 60.0
     omega_spin = -2 * math.pi * b.fault_frequencies(op.rpm).bsf_hz * (1.0 - case.cage_slip)
-    ge, gv, rel, n_slot = defects.entries(case, k_in, k_out, p[eq.OMEGA], omega_shaft, omega_spin)
+    top = float(np.max(table)) * (1.0 + case.speed_ripple)
+    ge, gv, rel, n_slot = defects.entries(case, k_in, k_out, p[eq.OMEGA], omega_shaft, omega_spin, top)
     spacing = 2 * math.pi / b.n_balls
     first = case.defects[0] if case.defects else None
     # by default ball 0 starts half a spacing before the first defect's centre (for a race defect: the
@@ -332,7 +333,6 @@ def _case_columns(case: Case, t_end: float):
     ball0 = (centre - 0.5 * spacing if case.ball0_angle_deg is None
              else math.radians(-90.0 + case.ball0_angle_deg))
     ang = spacing * np.arange(b.n_balls) + np.radians(case.ball_offsets_deg or 0.0)
-    top = float(np.max(table)) * (1.0 + case.speed_ripple)
     return p, ang, ball0, table, (ge, gv), n_slot, top * max(rel, default=0.0), top * abs(omega_spin) * bool(
         any(isinstance(d, BallDefect) for d in case.defects))
 
@@ -398,7 +398,7 @@ def _equilibrium(P, CA, SA, SPD, GE, GV, Y, n_slot):
     diag = np.empty((n_slot, eq.N_DIAG, n))
     W = np.empty((eq.N_W, nball, n))
     slot = np.zeros((n_slot, 3, n), dtype=np.int64)
-    update_slots(Y, CA, SA, GE, slot, True)
+    update_slots(Y, CA, SA, GE, slot, True, np.zeros(n))
     lo = np.empty((nball, n))
     hi = np.empty((nball, n))
     res = np.empty((2, n))
@@ -632,7 +632,6 @@ def _traces(pos, ki: _KernelInputs, k_start, grid_dt):
     n_slot = ki.n_slot
     slot = np.zeros((n_slot, 3, n), dtype=np.int64)
     diag = np.empty((n_slot, eq.N_DIAG, n))
-    keep = np.empty((2, nb_, n))  # raceway contacts a defect left in place (inner, outer)
     dY = np.empty((Y.shape[0], LANES))
     W = np.empty((eq.N_W, nb_, LANES))
     for a in range(0, n, LANES):  # the right-hand side works on LANES samples at a time
@@ -642,19 +641,24 @@ def _traces(pos, ki: _KernelInputs, k_start, grid_dt):
         Yb[2 * nv:2 * nv + 2, k:] = 1.0  # padding: any valid ball direction
         sb = np.zeros((n_slot, 3, LANES), dtype=np.int64)
         db = np.empty((n_slot, eq.N_DIAG, LANES))
-        update_slots(Yb, ki.CA, ki.SA, ki.GE, sb, True)
+        update_slots(Yb, ki.CA, ki.SA, ki.GE, sb, True, np.zeros(LANES))
         eq.rhs(Yb, *ki.kernel(), sb, dY, db, W)
         slot[:, :, a:a + k], diag[:, :, a:a + k] = sb[:, :, :k], db[:, :, :k]
-        keep[:, :, a:a + k] = W[eq.W_MIN:eq.W_MOUT + 1, :, :k]
     d_in = np.empty((nb_, n))
     d_out = np.empty((nb_, n))
     rep = lambda x: np.ascontiguousarray(np.repeat(x[..., :1], n, axis=-1))  # noqa: E731
     eq.ball_deflections(Y, rep(ki.P), rep(ki.CA), rep(ki.SA), d_in, d_out)
     k_in, k_out = ki.P[eq.K_IN, 0], ki.P[eq.K_OUT, 0]
     hz = lambda k, d: k * np.maximum(d, 0.0) ** 1.5  # noqa: E731
+    keep = np.ones((2, nb_, n))  # raceway contacts a defect left in place (inner, outer)
+    cols = np.arange(n)
+    for k in range(n_slot):
+        inside = (slot[k, 2] > 0) & (diag[k, eq.X_EN] > 0) & (diag[k, eq.X_EX] > 0)
+        kind = ki.GE[slot[k, 1][inside], eq.GE_KIND, 0]
+        outer_side = (kind == eq.KIND_OUTER) | (kind == eq.KIND_BALL_OUT)
+        keep[np.where(outer_side, 1, 0), slot[k, 0][inside], cols[inside]] = 0.0
     q = {"q_inner": hz(k_in, d_in) * keep[0], "q_surface": hz(k_out, d_out) * keep[1],
          "q_entry_edge": np.zeros((nb_, n)), "q_exit_edge": np.zeros((nb_, n))}
-    cols = np.arange(n)
     for k in range(n_slot):
         used = slot[k, 2] > 0
         j, c = slot[k, 0][used], cols[used]
