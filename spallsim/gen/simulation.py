@@ -9,6 +9,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -292,10 +293,21 @@ def _cost_key(case: Case) -> tuple:
 SPEED_TABLE_DT_S = 2.5e-4
 
 
-def _case_columns(case: Case, t_end: float):
-    """Kernel inputs of one case: parameter column (SI), ball angles, ball 0's start angle, speed
-    table (omega / omega_nominal from t = 0 to t_end), its inverse spacing, defect entries, slots and
-    the largest angular speed of a race defect relative to the balls [rad/s]."""
+class _CaseColumns(NamedTuple):
+    """One case's share of the kernel inputs (see :class:`_KernelInputs`)."""
+
+    p: np.ndarray  # parameter column (SI)
+    ang: np.ndarray  # ball angles ahead of the cage reference [rad]
+    ball0: float  # ball 0's start angle [rad]
+    table: np.ndarray  # speed profile omega / omega_nominal from t = 0, SPEED_TABLE_DT_S apart
+    entries: tuple  # the defects' GE rows and GV polylines
+    n_slot: int
+    rel_speed: float  # largest angular speed of a race defect relative to the balls [rad/s]
+    spin_speed: float  # largest spin speed of a ball defect [rad/s] (0: none)
+
+
+def _case_columns(case: Case, t_end: float) -> _CaseColumns:
+    """The kernel inputs of one case, the speed table covering [0, t_end] [s]."""
     b, op, dyn = case.bearing, case.operating, case.dynamics
     k_in, k_out = b.hertz_constants()
     wn = 2 * math.pi * dyn.resonator_hz
@@ -333,8 +345,8 @@ def _case_columns(case: Case, t_end: float):
     ball0 = (centre - 0.5 * spacing if case.ball0_angle_deg is None
              else math.radians(-90.0 + case.ball0_angle_deg))
     ang = spacing * np.arange(b.n_balls) + np.radians(case.ball_offsets_deg or 0.0)
-    return p, ang, ball0, table, (ge, gv), n_slot, top * max(rel, default=0.0), top * abs(omega_spin) * bool(
-        any(isinstance(d, BallDefect) for d in case.defects))
+    spin = top * abs(omega_spin) if any(isinstance(d, BallDefect) for d in case.defects) else 0.0
+    return _CaseColumns(p, ang, ball0, table, (ge, gv), n_slot, top * max(rel, default=0.0), spin)
 
 
 @dataclass
@@ -358,13 +370,15 @@ class _KernelInputs:
     def of(cls, cases, t_end: float) -> _KernelInputs:
         cols = [_case_columns(c, t_end) for c in cases]
         cols += [cols[-1]] * (-len(cols) % LANES)  # a short last group repeats its last case
-        P = np.ascontiguousarray(np.stack([c[0] for c in cols], axis=1))
-        ANG = np.ascontiguousarray(np.stack([c[1] for c in cols], axis=1))
-        n_knots = max(len(c[3]) for c in cols)
-        SPD = np.ascontiguousarray(np.stack([np.pad(c[3], (0, n_knots - len(c[3])), mode="edge") for c in cols], 1))
-        GE, GV = defects.stack([c[4] for c in cols], len(cols))
-        return cls(P, ANG, np.cos(ANG), np.sin(ANG), SPD, GE, GV, np.array([c[2] for c in cols]),
-                   max(1, max(c[5] for c in cols)), np.array([c[6] for c in cols]), np.array([c[7] for c in cols]))
+        P = np.ascontiguousarray(np.stack([c.p for c in cols], axis=1))
+        ANG = np.ascontiguousarray(np.stack([c.ang for c in cols], axis=1))
+        n_knots = max(len(c.table) for c in cols)
+        SPD = np.ascontiguousarray(np.stack([np.pad(c.table, (0, n_knots - len(c.table)), mode="edge")
+                                             for c in cols], 1))
+        GE, GV = defects.stack([c.entries for c in cols], len(cols))
+        return cls(P, ANG, np.cos(ANG), np.sin(ANG), SPD, GE, GV, np.array([c.ball0 for c in cols]),
+                   max(1, max(c.n_slot for c in cols)), np.array([c.rel_speed for c in cols]),
+                   np.array([c.spin_speed for c in cols]))
 
     def kernel(self):
         """(P, CA, SA, SPD, GE, GV): the leading arguments of the right-hand side."""
