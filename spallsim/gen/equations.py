@@ -96,25 +96,26 @@ def hertz(k, d):
 
 
 @nb.njit(inline="always", fastmath=FASTMATH)
-def ball_direction(Y, CA, SA, j, l):
-    """Unit vector (c, s) from the bearing centre to ball j: the cage phasor turned by its angle."""
-    ic = Y.shape[0] - N_EXTRA
-    c0 = Y[ic, l]
-    s0 = Y[ic + 1, l]
-    return c0 * CA[j, l] - s0 * SA[j, l], s0 * CA[j, l] + c0 * SA[j, l]
+def ball_geometry(c0, s0, ca, sa, rho, xi, yi, r_inner, r_ball):
+    """A ball at angle (ca, sa) ahead of the cage phasor (c0, s0), its centre at radius rho [m]: its
+    direction (c, s), offset (dx, dy) and inverse distance from the inner-race centre (xi, yi), and
+    the inner-raceway deflection (eqs. 1, 6). Scalars only (see :func:`body_frame`)."""
+    c = c0 * ca - s0 * sa
+    s = s0 * ca + c0 * sa
+    dx = rho * c - xi
+    dy = rho * s - yi
+    d2 = dx * dx + dy * dy
+    inv_dist = 1.0 / np.sqrt(d2)
+    return c, s, dx, dy, inv_dist, r_inner + r_ball - d2 * inv_dist
 
 
 @nb.njit(inline="always", fastmath=FASTMATH)
 def ball_contact(Y, P, CA, SA, j, l):
-    """Ball j of lane l: direction (c, s), centre radius rho, offset (dx, dy) and inverse distance
-    from the inner-race centre, and the inner-raceway deflection (eqs. 1, 6)."""
-    c, s = ball_direction(Y, CA, SA, j, l)
+    """Ball j of lane l: direction (c, s), centre radius rho and the rest of :func:`ball_geometry`."""
+    ic = Y.shape[0] - N_EXTRA
     rho = P[RHO_NOM, l] + Y[3 + j, l]
-    dx = rho * c - Y[0, l]
-    dy = rho * s - Y[1, l]
-    d2 = dx * dx + dy * dy
-    inv_dist = 1.0 / np.sqrt(d2)
-    d_in = P[R_I, l] + P[R_B, l] - d2 * inv_dist
+    c, s, dx, dy, inv_dist, d_in = ball_geometry(Y[ic, l], Y[ic + 1, l], CA[j, l], SA[j, l], rho, Y[0, l], Y[1, l],
+                                                 P[R_I, l], P[R_B, l])
     return c, s, rho, dx, dy, inv_dist, d_in
 
 
@@ -175,20 +176,13 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
             e = slot[k, 1, l]
             kind = GE[e, GE_KIND, l]
             sign = GE[e, GE_SIGN, l]
-            c0 = Y[ic, l]
-            s0 = Y[ic + 1, l]
-            c = c0 * CA[j, l] - s0 * SA[j, l]
-            s = s0 * CA[j, l] + c0 * SA[j, l]
             rho = P[RHO_NOM, l] + Y[3 + j, l]
-            bx = rho * c
-            by = rho * s
             xi = Y[0, l]
             yi = Y[1, l]
-            dx = bx - xi
-            dy = by - yi
-            d2 = dx * dx + dy * dy
-            inv_dist = 1.0 / np.sqrt(d2)
-            d_in = P[R_I, l] + P[R_B, l] - d2 * inv_dist
+            c, s, dx, dy, inv_dist, d_in = ball_geometry(Y[ic, l], Y[ic + 1, l], CA[j, l], SA[j, l], rho, xi, yi,
+                                                         P[R_I, l], P[R_B, l])
+            bx = rho * c
+            by = rho * s
             cr, sr = body_frame(kind, GE[e, GE_C0, l], GE[e, GE_S0, l], GE[e, GE_PHI0, l], GE[e, GE_RATE, l],
                                 Y[ic + 3, l], c, s)
             type_b = kind == KIND_BALL_OUT  # the partner is concave (outer race): contacts at distance maxima
@@ -324,16 +318,9 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
             m_out = W[W_MOUT, j, l]
             if (m_in == 1.0) & (m_out == 1.0) & (W[W_FR, j, l] == 0.0) & (W[W_TOUCH, j, l] == 0.0):
                 continue  # no defect under this ball: the ball loop was right
-            c0 = Y[ic, l]
-            s0 = Y[ic + 1, l]
-            c = c0 * CA[j, l] - s0 * SA[j, l]
-            s = s0 * CA[j, l] + c0 * SA[j, l]
-            rho = P[RHO_NOM, l] + Y[3 + j, l]
-            dx = rho * c - Y[0, l]
-            dy = rho * s - Y[1, l]
-            d2 = dx * dx + dy * dy
-            inv_dist = 1.0 / np.sqrt(d2)
-            d_in = P[R_I, l] + P[R_B, l] - d2 * inv_dist
+            c, s, dx, dy, inv_dist, d_in = ball_geometry(Y[ic, l], Y[ic + 1, l], CA[j, l], SA[j, l],
+                                                         P[RHO_NOM, l] + Y[3 + j, l], Y[0, l], Y[1, l],
+                                                         P[R_I, l], P[R_B, l])
             d_out = Y[3 + j, l]
             q_in = hertz(P[K_IN, l], d_in) * inv_dist * (1.0 - m_in)
             dY[nv, l] += q_in * dx
