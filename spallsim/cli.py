@@ -54,7 +54,8 @@ def _build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--healthy", action="store_true", help="no defect (omit --length-mm and --depth-mm)")
     gen = sub.add_parser("generate", help="generate a labelled corpus from a spec into Parquet shards")
     gen.add_argument("spec", nargs="?", type=Path, help="corpus spec (.toml); or --preset")
-    gen.add_argument("--preset", help="a spec shipped with spallsim: quick, size_regression, detection")
+    gen.add_argument("--preset", help="a spec shipped with spallsim: quick, size_regression, detection, "
+                                       "size_evaluation, faults")
     gen.add_argument("--out", type=Path, required=True, help="output folder (Hugging Face layout)")
     gen.add_argument("--workers", type=int, help="parallel worker processes (default: all cores)")
     gen.add_argument("--scheduler", default="local", help="local (processes), dask (a LocalCluster), or an address")

@@ -4,6 +4,7 @@ The corpora are the small versions of the tasks (``baselines.small_task``): thei
 frozen corpora, so preparing them verifies them against the shipped manifests.
 """
 
+import dataclasses
 import json
 import warnings
 
@@ -17,7 +18,7 @@ from spallsim.bench import cli as bench_cli
 from spallsim.datasets.cwru import DEFAULT_DIR
 
 HAVE_CWRU = (DEFAULT_DIR / "normal_0_97.mat").is_file()
-TASKS = ["detect", "size", "events"] + (["sim2real"] if HAVE_CWRU else [])
+TASKS = ["detect", "fault-type", "size", "events"] + (["sim2real"] if HAVE_CWRU else [])
 
 
 def bench(argv) -> list[str]:
@@ -45,6 +46,8 @@ def perfect(task) -> pd.DataFrame:
     if task.name == "detect":
         pred["fault"] = truth["fault"]
         pred["score"] = (truth["fault"] != "healthy").astype(float)
+    elif task.name == "fault-type":
+        pred["fault"] = truth["fault"]
     elif task.name == "size":
         pred["defect_length_mm"] = truth["defect_length_mm"]
         pred["lower_mm"], pred["upper_mm"] = 0.9 * truth["defect_length_mm"], 1.1 * truth["defect_length_mm"]
@@ -57,21 +60,26 @@ def perfect(task) -> pd.DataFrame:
 
 # --- tasks -----------------------------------------------------------------------------------------------------
 
-def test_list_shows_every_task_and_fault_type_as_not_available():
+def test_list_shows_every_task_available():
     lines = bench(["list"])
     text = "\n".join(lines)
     for name in ("detect", "fault-type", "size", "events", "sim2real"):
         assert f"| {name} |" in text
-    row = next(line for line in lines if line.startswith("| fault-type |"))
-    assert "NOT YET AVAILABLE" in row and "inner-race and ball" in row
+    assert "NOT YET AVAILABLE" not in text
     assert "560 windows of 0.5 s (320 train, 240 test)" in text
+    row = next(line for line in lines if line.startswith("| fault-type |"))
+    assert "640 windows of 0.5 s (400 train, 240 test)" in row and "| macro_f1 |" in row
+    assert not row.endswith("| - |")  # a stored best baseline
 
 
-def test_fault_type_is_refused_with_a_reason(tmp_path):
-    for argv in (["prepare", "fault-type", "--out", str(tmp_path / "x")],
-                 ["score", "fault-type", "--predictions", str(tmp_path / "p.csv")]):
-        with pytest.raises(ValueError, match="not available yet: needs inner-race and ball defects"):
-            bench(argv)
+def test_an_unavailable_task_is_refused_with_its_reason(tmp_path):
+    task = dataclasses.replace(load_task("fault-type"), unavailable="needs something spallsim does not simulate")
+    assert task.size_text() == "-"
+    for call in (lambda: corpus.prepare(task, tmp_path / "x", progress=False),
+                 lambda: scoring.score(task, tmp_path / "p.csv")):
+        with pytest.raises(ValueError, match="not available yet: needs something spallsim does not simulate"):
+            call()
+    assert not (tmp_path / "x").exists()
     with pytest.raises(ValueError, match="did you mean 'detect'"):
         load_task("detcet")
 
@@ -86,12 +94,31 @@ def test_small_version_is_the_first_rows_of_the_frozen_corpus():
         load_task("size", n_samples={"test": 999})
 
 
-def test_detect_test_ranges_lie_beyond_the_training_ranges():
-    task = load_task("detect")
+@pytest.mark.parametrize("name", ["detect", "fault-type"])
+def test_test_ranges_lie_beyond_the_training_ranges(name):
+    task = load_task(name)
     train, test = task.specs["train"], task.specs["test"]
     for get in (lambda s: s.operating.rpm, lambda s: s.operating.load_n, lambda s: s.sensor["snr_db"]):
         (lo, hi), (tlo, thi) = get(train).support(), get(test).support()
         assert tlo < lo and thi >= hi
+    plan = test.plan()
+    (r0, r1), (l0, l1) = train.operating.rpm.support(), train.operating.load_n.support()
+    outside = ((plan.rpm < r0) | (plan.rpm > r1) | (plan.load_n < l0) | (plan.load_n > l1)
+               | (plan.snr_db < train.sensor["snr_db"].support()[0]))
+    assert 0.7 < outside.mean() < 0.9  # most test windows, not all: detect 84 %, fault-type 81 %
+
+
+def test_fault_type_draws_four_classes_in_equal_shares_with_defects_every_part_holds():
+    task = load_task("fault-type")
+    for spec in task.specs.values():
+        assert spec.faults == {c: 0.25 for c in scoring.FAULT_TYPE_CLASSES} and spec.bearings.names == ["6205", "6203"]
+        # a ball defect below a 45 deg span of the smaller ball (6203: 2.65 mm)
+        assert spec.defect.length_mm.support()[1] < min(spec.bearings.max_lengths_mm(["ball"]).values())
+        counts = spec.plan()["fault"].value_counts()
+        assert set(counts.index) == set(scoring.FAULT_TYPE_CLASSES) and counts.min() >= 0.2 * spec.n_samples
+    small = baselines.small_task("fault-type")
+    for part in ("train", "test"):  # the small version the tests train and score on holds every class
+        assert set(small.specs[part].plan()["fault"]) == set(scoring.FAULT_TYPE_CLASSES)
 
 
 # --- prepare and verify ----------------------------------------------------------------------------------------
@@ -157,6 +184,17 @@ def test_bad_predictions_are_refused_with_one_line(change, message):
     assert "\n" not in str(err.value)
 
 
+@pytest.mark.parametrize("change, message", [
+    (lambda p: p.assign(fault="multiple"), r"fault holds 'multiple' .* valid values are 'healthy', 'outer_race', "
+                                           r"'inner_race', 'ball'"),
+    (lambda p: p.assign(score=1.0), r"unknown column 'score' \(task fault-type takes sample_id, fault\)"),
+])
+def test_bad_fault_type_predictions_are_refused(change, message):
+    task = baselines.small_task("fault-type")
+    with pytest.raises(ValueError, match=message):
+        scoring.score(task, change(perfect(task)))
+
+
 def test_bad_size_and_event_predictions(tmp_path):
     size, events = baselines.small_task("size"), baselines.small_task("events")
     with pytest.raises(ValueError, match="lower_mm without upper_mm"):
@@ -179,7 +217,8 @@ def test_perfect_predictions_score_perfectly():
     for name in TASKS:
         task = baselines.small_task(name)
         m = scoring.score(task, perfect(task))["metrics"]
-        expected = {"detect": {"macro_f1": 1.0, "auroc": 1.0}, "size": {"mae_mm": 0.0, "coverage": 1.0},
+        expected = {"detect": {"macro_f1": 1.0, "auroc": 1.0}, "fault-type": {"macro_f1": 1.0, "accuracy": 1.0},
+                    "size": {"mae_mm": 0.0, "coverage": 1.0},
                     "events": {"f1": 1.0, "median_abs_error_ms": 0.0}, "sim2real": {"auroc_mean": 1.0}}[name]
         assert {k: m[k] for k in expected} == pytest.approx(expected)
 
@@ -199,6 +238,34 @@ def test_curves_bin_the_metric_by_condition():
     assert sum(r["n"] for r in rows) == 16
     assert all(r["mae_mm"] == pytest.approx(0.5 * 0.5 * (r["lo"] + r["hi"]), rel=0.5) for r in rows)
     assert scores["metrics"]["bias_mm"] > 0
+
+
+def test_fault_type_scores_macro_f1_over_four_classes_with_the_confusion_matrix(tmp_path):
+    task = load_task("fault-type")
+    truth = manifest.truth_frame(task)
+    pred = perfect(task)
+    inner = (truth["fault"] == "inner_race").to_numpy()
+    pred.loc[inner, "fault"] = "ball"  # every inner race taken for a ball
+    scores = scoring.score(task, pred)
+    m = scores["metrics"]
+    n_inner, n_ball = int(inner.sum()), int((truth["fault"] == "ball").sum())
+    f1_ball = 2 * n_ball / (2 * n_ball + n_inner)
+    assert m["f1_inner_race"] == 0.0 and m["f1_ball"] == pytest.approx(f1_ball)
+    assert m["macro_f1"] == pytest.approx((2 + f1_ball) / 4) and m["accuracy"] == pytest.approx(1 - n_inner / 240)
+    confusion = {r["true"]: r for r in scores["details"]["confusion"]}
+    assert list(confusion) == list(scoring.FAULT_TYPE_CLASSES)
+    assert confusion["inner_race"]["pred ball"] == n_inner and confusion["inner_race"]["pred inner_race"] == 0
+    assert sum(v for r in confusion.values() for k, v in r.items() if k != "true") == 240
+    per_class = {r["class"]: r for r in scores["details"]["per_class"]}
+    assert per_class["inner_race"]["recall"] == 0.0 and per_class["ball"]["recall"] == 1.0
+    assert set(scores["curves"]) == {"snr_db", "rpm", "load_n", "defect_length_mm"}
+    from spallsim.bench.report import leaderboard_lines, write_report
+
+    lines = leaderboard_lines(task, scores, name="mine")
+    assert lines[1].startswith("| model | macro_f1 | accuracy | f1_healthy | f1_outer_race | f1_inner_race | f1_ball |")
+    assert [line.split(" ")[1] for line in lines[4:]] == list(baselines.BASELINES["fault-type"])
+    text = write_report(task, scores, tmp_path / "report", title="mine").read_text()
+    assert "## confusion" in text and "| inner_race | 0 | 0 | 0 |" in text and "## per class" in text
 
 
 def test_cli_scores_a_csv_file_and_writes_the_report(tmp_path):
@@ -257,7 +324,7 @@ def test_evaluate_fits_on_training_rows_and_hides_the_labels(prepared):
 def test_stored_baselines_cover_every_task_and_rescore_to_their_numbers():
     stored = baselines.stored_baselines()
     for version in ("full", "small"):
-        for name in ("detect", "size", "events", "sim2real"):
+        for name in ("detect", "fault-type", "size", "events", "sim2real"):
             results = stored[version][name]
             assert results["_task_hash"] == baselines.task_hash(name), f"{name}: task changed, rerun baselines"
             assert set(results) - {"_task_hash", "_prepare_seconds"} == set(baselines.BASELINES[name])
@@ -280,3 +347,26 @@ def test_stored_baselines_are_not_stale(prepared):
             new[name] = {"_task_hash": baselines.task_hash(task),
                          **{b: baselines.run_baseline(b, task, folder, train) for b in baselines.BASELINES[name]}}
     assert baselines.compare_results(stored, new) == [], "stale: rerun spallsim bench baselines --store"
+
+
+def test_fault_type_baselines_beat_chance_clearly():
+    """Chance is a macro-F1 of 0.25 (four classes in equal shares). The stored small scores are the ones
+    test_stored_baselines_are_not_stale recomputes, so these hold for the present code."""
+    stored = baselines.stored_baselines()
+    for version, floor in (("small", 0.6), ("full", 0.75)):
+        results = stored[version]["fault-type"]
+        for name in baselines.BASELINES["fault-type"]:
+            assert results[name]["status"] == "ok" and results[name]["metrics"]["macro_f1"] >= floor, (version, name)
+
+
+def test_storing_some_tasks_keeps_the_others():
+    stored = {"version": "v1", "seconds": 200.0, "small_n_samples": baselines.SMALL_N_SAMPLES,
+              "full": {"detect": {"a": 1}, "size": {"b": 2}}, "small": {"detect": {"a": 3}, "size": {"b": 4}}}
+    new = {"version": "v1", "seconds": 30.0, "small_n_samples": baselines.SMALL_N_SAMPLES,
+           "full": {"fault-type": {"c": 5}, "size": {"b": 6}}, "small": {"fault-type": {"c": 7}, "size": {"b": 8}}}
+    merged = baselines.merged_baselines(stored, new)
+    assert merged["full"] == {"detect": {"a": 1}, "size": {"b": 6}, "fault-type": {"c": 5}}
+    assert merged["small"] == {"detect": {"a": 3}, "size": {"b": 8}, "fault-type": {"c": 7}}
+    assert merged["seconds"] == 30.0 and stored["full"]["size"] == {"b": 2}  # the stored dict is left alone
+    with pytest.raises(ValueError, match="recompute every task"):
+        baselines.merged_baselines({**stored, "small_n_samples": {"train": 8, "test": 4}}, new)

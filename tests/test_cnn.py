@@ -112,6 +112,33 @@ def test_classifier_separates_healthy_from_outer_race_on_held_out_rows(classifie
     assert classifier.input_spec_ == dict(fs_hz=48000.0, n_samples=12000, representation="envelope")
 
 
+def test_classifier_learns_more_than_two_classes():
+    # one class per fault order (BPFO, 2 x BSF, BPFI of the 6205) and noise, at speeds spread over 1200-1800 rpm:
+    # the envelope grid puts each class's line at its order, whatever the speed
+    orders = B6205.fault_frequencies(1000.0).orders()
+    lines = {"outer_race": orders["bpfo"], "ball": 2 * orders["bsf"], "inner_race": orders["bpfi"]}
+
+    def make(seeds):
+        frames, labels = [], []
+        for s in seeds:
+            rpm = 1200.0 + 600.0 * ((0.37 * s) % 1.0)
+            for fault, order in lines.items():
+                frames.append(rows([bursts(order * rpm / 60, 0.5, 12000.0, seed=s)], 12000.0, rpm))
+                labels.append(fault)
+            noise = 0.3 * np.random.default_rng(s).normal(size=6000)
+            frames.append(rows([noise], 12000.0, rpm))
+            labels.append("healthy")
+        return pd.concat(frames, ignore_index=True), np.array(labels)
+
+    (X, y), (Xt, yt) = make(range(10)), make(range(100, 103))
+    clf = CNNClassifier(**FAST).fit(X, y)
+    assert list(clf.classes_) == ["ball", "healthy", "inner_race", "outer_race"]
+    assert np.mean(clf.predict(Xt) == yt) >= 10 / 12  # chance is 1/4
+    p = clf.predict_proba(Xt)
+    assert p.shape == (len(Xt), 4) and np.allclose(p.sum(axis=1), 1)
+    assert clf.net_.head[-1].out_features == 4
+
+
 def test_same_seed_same_model_other_seed_another(frames):
     train, held_out = frames
     fit = lambda seed: CNNClassifier(max_epochs=3, random_state=seed).fit(train, train.fault)

@@ -61,7 +61,7 @@ def error_of(text: str) -> str:
 
 # --- presets -------------------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("name", ["quick", "size_regression", "detection"])
+@pytest.mark.parametrize("name", ["quick", "size_regression", "detection", "size_evaluation", "faults"])
 def test_presets_load_and_plan(name):
     s = load_preset(name)
     plan = s.plan()
@@ -70,13 +70,31 @@ def test_presets_load_and_plan(name):
 
 
 def test_preset_contents():
-    assert set(list_presets()) >= {"quick", "size_regression", "detection"}
+    assert set(list_presets()) >= {"quick", "size_regression", "detection", "size_evaluation", "faults"}
     q = load_preset("quick")
     assert q.n_samples * q.window.duration_s <= 20 and q.window.fs_hz == 48000 and q.bearings.names == ["6205"]
     size = load_preset("size_regression")
     assert size.defect.length_mm == LogUniform(low=0.2, high=7.0) and size.splits.by == "defect_length_mm"
     assert load_preset("detection").splits.by == "rpm" and load_preset("detection").faults == {
         "healthy": 0.5, "outer_race": 0.5}
+
+
+def test_faults_preset_is_detection_with_four_fault_types():
+    faults, detection = load_preset("faults"), load_preset("detection")
+    assert faults.faults == {"healthy": 0.25, "outer_race": 0.25, "inner_race": 0.25, "ball": 0.25}
+    assert faults.bearings == detection.bearings and faults.splits == detection.splits  # hold-out by speed
+    assert faults.operating == detection.operating and faults.sensor == detection.sensor
+    assert faults.window == detection.window and faults.defect.depth_mm == detection.defect.depth_mm
+    # every defect fits its surface: a ball defect stays below a 45 deg span of the 6203's ball (2.65 mm)
+    assert faults.defect.length_mm == LogUniform(low=0.3, high=2.5)
+    assert faults.defect.length_mm.support()[1] < min(faults.bearings.max_lengths_mm(["ball"]).values())
+    # no more signal than detection's 2000 s, so that it generates in minutes
+    assert faults.n_samples * faults.window.duration_s <= detection.n_samples * detection.window.duration_s
+    plan = faults.plan()
+    shares = plan.groupby("split")["fault"].value_counts(normalize=True)
+    assert len(shares) == 12 and shares.min() > 0.15  # every class in every split (drawn: 18-35 % in each)
+    test = plan[plan.split == "test"]
+    assert test.rpm.min() >= 1710 and 0.07 < len(test) / len(plan) < 0.13
 
 
 def test_unknown_preset_suggests():
@@ -250,6 +268,7 @@ def test_other_refusals():
 
 @pytest.mark.parametrize("make", [lambda: spec(extra=HOLDOUT.format(by="rpm", v0=1000, v1=1100, t0=1700, t1=1800)),
                                   lambda: load_preset("detection"), lambda: load_preset("quick"),
+                                  lambda: load_preset("faults"),
                                   lambda: load_spec(ALL_CLASSES.format(n=10))])
 def test_toml_round_trip(make):
     s = make()

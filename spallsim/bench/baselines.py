@@ -6,16 +6,18 @@ signal, its rate, the speed, the load, the bearing), never the labels, the clean
 
 The baselines (:data:`BASELINES`): ``envelope`` (:class:`~spallsim.models.envelope.EnvelopeClassifier` /
 ``EnvelopeRegressor``), ``cnn`` (:class:`~spallsim.models.cnn.CNNClassifier` / ``CNNRegressor``), ``timing``
-(the timing rule, :class:`~spallsim.models.TimingRuleEstimator`, for lengths and event times) and, on real
-data, the training-free ``bpfo`` line ratio (:func:`~spallsim.models.envelope.bpfo_score`), each with its
-defaults and seed 0. A baseline whose module does not import is reported as missing, never a crash.
+(the timing rule, :class:`~spallsim.models.TimingRuleEstimator`, for lengths and event times), for fault types the
+training-free ``lines`` rule (:class:`~spallsim.models.envelope.EnvelopeLineRule`: the highest fault line over its
+background) and, on real data, the training-free ``bpfo`` line ratio (:func:`~spallsim.models.envelope.bpfo_score`),
+each with its defaults and seed 0. A baseline whose module does not import is reported as missing, never a crash.
 
 Stored scores
 -------------
 ``<version>/baselines.json`` holds, from one run of :func:`run_baselines` (``spallsim bench baselines
 --store``): the full tasks' metrics, curves and predictions, and the same for a small version
-(:data:`SMALL_N_SAMPLES`), with each task's spec hash and each baseline's parameters. Since the two versions are
-always recomputed together, a test that recomputes the small one and finds it equal to the stored one (up to one
+(:data:`SMALL_N_SAMPLES`), with each task's spec hash and each baseline's parameters; storing some tasks
+(``--tasks``) replaces their entries and keeps the other tasks'. Since a task's two versions are always recomputed
+together, a test that recomputes the small one and finds it equal to the stored one (up to one
 window, for floating-point differences between CPUs) shows the stored full numbers come from the present code;
 the spec hashes and parameters catch a changed task or default the small run might not reveal, and re-scoring the
 stored predictions catches a changed metric.
@@ -46,10 +48,11 @@ INPUT_COLUMNS = ("sample_id", "signal", "fs_hz", "duration_s", "rpm", "load_n", 
                  "ball_diameter_mm", "pitch_diameter_mm", "contact_angle_deg", "shaft_hz", "bpfo_hz", "bpfi_hz",
                  "bsf_hz", "ftf_hz")
 #: The label each task's estimator is fitted on.
-TARGETS = {"detect": "fault", "size": "defect_length_mm", "events": "events", "sim2real": "fault"}
+TARGETS = {"detect": "fault", "fault-type": "fault", "size": "defect_length_mm", "events": "events",
+           "sim2real": "fault"}
 #: Baselines per task, in leaderboard order.
-BASELINES = {"detect": ("envelope", "cnn"), "size": ("envelope", "cnn", "timing"), "events": ("timing",),
-             "sim2real": ("envelope", "cnn", "bpfo")}
+BASELINES = {"detect": ("envelope", "cnn"), "fault-type": ("envelope", "cnn", "lines"),
+             "size": ("envelope", "cnn", "timing"), "events": ("timing",), "sim2real": ("envelope", "cnn", "bpfo")}
 #: Windows per part of the small version that the tests recompute.
 SMALL_N_SAMPLES = {"train": 40, "test": 16}
 #: Where :func:`evaluate` prepares a task when given no folder: ``$SPALLSIM_BENCH_DIR`` or ``~/.cache/spallsim``.
@@ -144,6 +147,10 @@ def make_baseline(name: str, task):
 
         TimingRuleEstimator.detect  # noqa: B018  (an AttributeError here, not mid-run, if the API changed)
         return TimingEventDetector()
+    if name == "lines":
+        from spallsim.models.envelope import EnvelopeLineRule
+
+        return EnvelopeLineRule()
     return BPFOScore()
 
 
@@ -171,8 +178,9 @@ def predictions_of(estimator, X: pd.DataFrame, task) -> pd.DataFrame:
     """A fitted estimator's predictions of test rows ``X`` as a predictions table of ``task``.
 
     ``detect``: ``predict`` gives ``fault``, ``predict_proba`` (P(not healthy)) or ``decision_function`` the
-    ``score``; ``size``: ``predict`` the length, ``predict_interval`` (if any) ``lower_mm``/``upper_mm``;
-    ``events``: ``predict`` returns a table with ``t_entry``, ``t_exit_impact``; ``sim2real``: the score.
+    ``score``; ``fault-type``: ``predict`` gives ``fault``; ``size``: ``predict`` the length, ``predict_interval``
+    (if any) ``lower_mm``/``upper_mm``; ``events``: ``predict`` returns a table with ``t_entry``, ``t_exit_impact``;
+    ``sim2real``: the score.
     """
     task = load_task(task)
     out = pd.DataFrame({"sample_id": X["sample_id"].to_numpy()})
@@ -185,8 +193,10 @@ def predictions_of(estimator, X: pd.DataFrame, task) -> pd.DataFrame:
             interval = np.asarray(estimator.predict_interval(X), float)
             out["lower_mm"], out["upper_mm"] = interval[:, 0], interval[:, 1]
         return out
-    if task.name == "detect":
+    if task.name in ("detect", "fault-type"):
         out["fault"] = np.asarray(estimator.predict(X))
+    if task.name == "fault-type":
+        return out
     score = _faulty_score(estimator, X)
     if score is not None:
         out["score"] = score
@@ -389,7 +399,8 @@ def run_baselines(tasks=None, work_dir=None, *, small: bool = True, full: bool =
     cwru_dir : str or os.PathLike, optional
         The CWRU recordings (sim2real).
     store : bool
-        Write the result to the package's ``baselines.json`` (maintainers; needs both versions).
+        Write the result to the package's ``baselines.json`` (maintainers; needs both versions): the entries of
+        these tasks are replaced, those of the other tasks kept (:func:`merged_baselines`).
 
     Returns
     -------
@@ -410,7 +421,25 @@ def run_baselines(tasks=None, work_dir=None, *, small: bool = True, full: bool =
                                 for n in names}
     out["seconds"] = round(time.perf_counter() - t0, 1)
     if store:
-        write_text_atomic(baselines_path(), json.dumps(out, indent=None, separators=(",", ":")) + "\n")
+        merged = merged_baselines(stored_baselines(), out)
+        write_text_atomic(baselines_path(), json.dumps(merged, indent=None, separators=(",", ":")) + "\n")
+    return out
+
+
+def merged_baselines(stored: dict, new: dict) -> dict:
+    """The stored baseline scores with the tasks that ``new`` (a :func:`run_baselines` result of both versions)
+    recomputed replaced, in both versions, and every other task's entries kept as they are.
+
+    ``seconds`` and ``spallsim_version`` become the new run's; a stored file whose small version has another size
+    than ``new``'s cannot be merged (its other tasks would have to be recomputed too).
+    """
+    kept = {n for v in ("small", "full") for n in stored.get(v, {}) if n not in new.get(v, {})}
+    if kept and stored.get("small_n_samples", new["small_n_samples"]) != new["small_n_samples"]:
+        raise ValueError(f"the stored small versions have {stored['small_n_samples']} windows, these "
+                         f"{new['small_n_samples']}: recompute every task (spallsim bench baselines --store)")
+    out = {**stored, **{k: v for k, v in new.items() if k not in ("small", "full")}}
+    for version in ("small", "full"):
+        out[version] = {**stored.get(version, {}), **new.get(version, {})}
     return out
 
 

@@ -36,8 +36,8 @@ def prepare(task, out_dir, *, workers: int | None = None, progress: bool = True,
     Parameters
     ----------
     task : str or Task
-        A task name (``detect``, ``size``, ``events``, ``sim2real``) or a :class:`Task` (e.g. a smaller version
-        from ``load_task(name, n_samples=...)``).
+        A task name (``detect``, ``fault-type``, ``size``, ``events``, ``sim2real``) or a :class:`Task` (e.g. a
+        smaller version from ``load_task(name, n_samples=...)``).
     out_dir : str or os.PathLike
         Task folder: ``train/`` and ``test/`` corpora and ``task.json``. An interrupted run is completed; a folder
         holding another task (or another size of it) is refused unless ``overwrite``.

@@ -5,6 +5,8 @@ A predictions file (Parquet or CSV) has one row per test window: ``sample_id`` a
 
 - ``detect``: ``fault`` (``healthy`` or ``outer_race``), optionally ``score`` (larger = more likely faulty) for
   the AUROC;
+- ``fault-type``: ``fault`` (``healthy``, ``outer_race``, ``inner_race`` or ``ball``; scored: macro-F1 over the
+  four, accuracy, per-class precision, recall and F1, the confusion matrix);
 - ``size``: ``defect_length_mm`` [mm], optionally ``lower_mm`` and ``upper_mm``, a 90 % prediction interval
   (scored: MAE, also over the test lengths between the training sizes and beyond them, bias, coverage);
 - ``events``: ``t_entry`` and ``t_exit_impact``, each the list of detected times [s from the window's start]
@@ -30,16 +32,22 @@ from spallsim.bench import manifest as mf
 from spallsim.bench.tasks import Task, load_task
 from spallsim.models import metrics
 
-#: The fault classes of the v1 tasks.
+#: The fault classes of the detect task.
 CLASSES = ("healthy", "outer_race")
+#: The fault classes of the fault-type task (macro-F1 averages over all four).
+FAULT_TYPE_CLASSES = ("healthy", "outer_race", "inner_race", "ball")
+#: The classes a task's ``fault`` predictions may name.
+TASK_CLASSES = {"detect": CLASSES, "fault-type": FAULT_TYPE_CLASSES}
 #: Per task, the metrics of the leaderboard (the headline first) and the metric of its curves.
 LEADERBOARD = {
     "detect": ("macro_f1", "auroc", "accuracy"),
+    "fault-type": ("macro_f1", "accuracy", *(f"f1_{c}" for c in FAULT_TYPE_CLASSES)),
     "size": ("mae_mm", "mae_between_mm", "mae_beyond_mm", "bias_mm", "coverage"),
     "events": ("f1", "precision", "recall", "median_abs_error_ms"),
     "sim2real": ("auroc_mean",),
 }
-CURVE_METRIC = {"detect": "accuracy", "size": "mae_mm", "events": "f1", "sim2real": "auroc"}
+CURVE_METRIC = {"detect": "accuracy", "fault-type": "accuracy", "size": "mae_mm", "events": "f1",
+                "sim2real": "auroc"}
 #: Metrics where smaller is better (for "best baseline").
 LOWER_IS_BETTER = {"mae_mm", "mae_between_mm", "mae_beyond_mm", "mape_pct", "median_abs_error_ms"}
 
@@ -120,13 +128,21 @@ def _finite(frame: pd.DataFrame, column: str) -> None:
     frame[column] = values
 
 
-def _check_detect(frame: pd.DataFrame) -> None:
-    bad = ~frame["fault"].isin(CLASSES)
+def _check_classes(frame: pd.DataFrame, classes) -> None:
+    bad = ~frame["fault"].isin(classes)
     if bad.any():
         raise ValueError(f"predictions' fault holds {frame['fault'][bad].iloc[0]!r} (sample_id "
-                         f"{mf.ids_text(frame['sample_id'][bad])}); valid values are {', '.join(map(repr, CLASSES))}")
+                         f"{mf.ids_text(frame['sample_id'][bad])}); valid values are {', '.join(map(repr, classes))}")
+
+
+def _check_detect(frame: pd.DataFrame) -> None:
+    _check_classes(frame, CLASSES)
     if "score" in frame:
         _finite(frame, "score")
+
+
+def _check_fault_type(frame: pd.DataFrame) -> None:
+    _check_classes(frame, FAULT_TYPE_CLASSES)
 
 
 def _check_size(frame: pd.DataFrame) -> None:
@@ -172,7 +188,8 @@ def _check_score(frame: pd.DataFrame) -> None:
     _finite(frame, "score")
 
 
-_CHECKS = {"detect": _check_detect, "size": _check_size, "events": _check_events, "sim2real": _check_score}
+_CHECKS = {"detect": _check_detect, "fault-type": _check_fault_type, "size": _check_size, "events": _check_events,
+           "sim2real": _check_score}
 
 
 def align(predictions: pd.DataFrame, truth: pd.DataFrame, task: Task) -> pd.DataFrame:
@@ -249,9 +266,23 @@ def _score_detect(task, truth, pred):
     out = {"macro_f1": m["macro_f1"], "auroc": _num(auroc), "accuracy": m["accuracy"]}
     curves = {by: _curve_rows(metrics.detection_breakdown(truth, pred["fault"].to_numpy(), by, edges), by, edges,
                               "accuracy") for by, edges in task.curves.items()}
-    confusion = [{"true": c, **{f"pred {p}": n for p, n in zip(CLASSES, row, strict=True)}}
-                 for c, row in zip(CLASSES, m["confusion"], strict=True)]
-    return out, curves, {"confusion": confusion}
+    return out, curves, {"confusion": _confusion_rows(m["confusion"], CLASSES)}
+
+
+def _confusion_rows(confusion, classes) -> list[dict]:
+    """A confusion matrix (rows true, columns predicted) as table rows: ``true`` and ``pred <class>`` counts."""
+    return [{"true": c, **{f"pred {p}": int(n) for p, n in zip(classes, row, strict=True)}}
+            for c, row in zip(classes, confusion, strict=True)]
+
+
+def _score_fault_type(task, truth, pred):
+    classes = FAULT_TYPE_CLASSES
+    m = metrics.detection_metrics(truth["fault"], pred["fault"], classes)
+    per_class = metrics.class_metrics(truth["fault"], pred["fault"], classes)
+    out = {"macro_f1": m["macro_f1"], "accuracy": m["accuracy"], **{f"f1_{r['class']}": r["f1"] for r in per_class}}
+    curves = {by: _curve_rows(metrics.detection_breakdown(truth, pred["fault"].to_numpy(), by, edges), by, edges,
+                              "accuracy") for by, edges in task.curves.items()}
+    return out, curves, {"confusion": _confusion_rows(m["confusion"], classes), "per_class": per_class}
 
 
 def _score_size(task, truth, pred):
@@ -365,7 +396,8 @@ def _score_sim2real(task, truth, pred):
     return out, {"defect_length_mm": curve}, {"per_record": per_record}
 
 
-_SCORERS = {"detect": _score_detect, "size": _score_size, "events": _score_events, "sim2real": _score_sim2real}
+_SCORERS = {"detect": _score_detect, "fault-type": _score_fault_type, "size": _score_size, "events": _score_events,
+            "sim2real": _score_sim2real}
 
 
 def leaderboard_columns(task) -> tuple[str, ...]:

@@ -991,7 +991,8 @@ def list_presets() -> list[str]:
 
 
 def load_preset(name: str) -> CorpusSpec:
-    """The shipped preset ``name`` (``quick``, ``size_regression``, ``detection``); unknown names suggest one."""
+    """The shipped preset ``name`` (``quick``, ``size_regression``, ``detection``, ``size_evaluation``,
+    ``faults``); unknown names suggest one."""
     names = list_presets()
     if name not in names:
         raise ValueError(f"preset={name!r} {_unknown(name, names)}")

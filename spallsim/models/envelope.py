@@ -2,7 +2,7 @@
 
 The signal processing they rest on (kurtogram, squared envelope and order spectra) is in ``spectra.py``. Here
 sit :class:`EnvelopeFeatures` (a scikit-learn transformer of corpus rows), :class:`EnvelopeClassifier`,
-:class:`EnvelopeRegressor` and the training-free :func:`bpfo_score`.
+:class:`EnvelopeRegressor` and the training-free :class:`EnvelopeLineRule` (fault type) and :func:`bpfo_score`.
 """
 
 from __future__ import annotations
@@ -249,6 +249,76 @@ class EnvelopeClassifier(ClassifierMixin, BaseEstimator):
     def _checked(self, X) -> Pipeline:
         # the line ratios are normalised by each row's own geometry, so any bearing is fair game
         return _checked(self, X, bearings=False)
+
+
+#: The classes :class:`EnvelopeLineRule` names, and the envelope lines (feature stems of
+#: :class:`EnvelopeFeatures`) that speak for each damaged part.
+LINE_RULE_CLASSES = ("healthy", "outer_race", "inner_race", "ball")
+_RULE_LINES = {"outer_race": "bpfo", "inner_race": "bpfi", "ball": "bsf2"}
+
+
+class EnvelopeLineRule(ClassifierMixin, BaseEstimator):
+    """Training-free fault type: the part whose squared-envelope line stands highest over its background.
+
+    Per row, from :class:`EnvelopeFeatures` (each row's own geometry and kurtogram band), a height per damaged
+    part [dB]: the line-to-background ratio at the first harmonic of its fault order, BPFO (outer race), BPFI
+    (inner race) or 2 x BSF (ball), for the inner race and the ball averaged with the mean of their sidebands
+    (BPFI +- 1 shaft order: the defect turns through the load zone; 2 BSF +- FTF: the ball travels with the cage).
+    The row is the part with the highest height, or ``healthy`` when none reaches ``threshold_db``.
+
+    Parameters
+    ----------
+    threshold_db : float
+        Height a line must reach to name a fault [dB]. Noise alone reads a few dB (a maximum over a few bins
+        against a median), a clear fault line tens of dB; 7 dB gave the highest macro-F1 on the training windows
+        of the benchmark's fault-type task (v1; 0.89, thresholds 3-12 dB tried; carrier alone, or the larger of
+        carrier and sidebands, 0.79).
+    band_hz, n_levels, tolerance, background
+        As in :class:`EnvelopeFeatures`.
+
+    Notes
+    -----
+    ``fit`` learns nothing (it records the classes and the training domain); the rule is the baseline that
+    envelope analysis by hand would give, against which the learnt classifiers show what training adds.
+    """
+
+    def __init__(self, threshold_db=7.0, band_hz=None, n_levels=6, tolerance=0.02, background=0.10):
+        self.threshold_db = threshold_db
+        self.band_hz = band_hz
+        self.n_levels = n_levels
+        self.tolerance = tolerance
+        self.background = background
+
+    def fit(self, X=None, y=None):
+        """Nothing to learn: check the columns (if rows are given) and record the classes. Returns self."""
+        if X is not None:
+            check_rows(X, ROW_COLUMNS, type(self).__name__)
+        self.classes_ = np.array(LINE_RULE_CLASSES, dtype=object)
+        return self
+
+    def line_heights(self, X) -> np.ndarray:
+        """Height of each damaged part's line [dB], shape [rows, 3]: outer race, inner race, ball."""
+        check_is_fitted(self, "classes_")
+        features = EnvelopeFeatures(band_hz=self.band_hz, n_levels=self.n_levels, n_harmonics=1,
+                                    tolerance=self.tolerance, background=self.background)
+        F = features.fit(X).transform(X)
+        col = {n: i for i, n in enumerate(features.get_feature_names_out())}
+        out = []
+        for stem in _RULE_LINES.values():
+            carrier = F[:, col[f"{stem}_h1_db"]]
+            sb = col.get(f"{stem}_h1_sb_db")
+            out.append(carrier if sb is None else 0.5 * (carrier + F[:, sb]))
+        return np.column_stack(out)
+
+    def decision_function(self, X) -> np.ndarray:
+        """Per row and class (``classes_`` order) a score [dB]: ``threshold_db`` for healthy, each part's line
+        height for the others; :meth:`predict` is its argmax."""
+        h = self.line_heights(X)
+        return np.column_stack([np.full(len(h), float(self.threshold_db)), h])
+
+    def predict(self, X) -> np.ndarray:
+        """The part whose line stands highest, ``healthy`` where none reaches ``threshold_db``."""
+        return self.classes_[np.argmax(self.decision_function(X), axis=1)]
 
 
 class EnvelopeRegressor(RegressorMixin, BaseEstimator):

@@ -1,10 +1,16 @@
-"""Scores of detection and size models, overall and per bin of a condition (size, speed, SNR)."""
+"""Scores of detection, fault-type and size models, overall and per bin of a condition (size, speed, SNR)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-from sklearn.metrics import accuracy_score, confusion_matrix, f1_score, roc_auc_score
+from sklearn.metrics import (
+    accuracy_score,
+    confusion_matrix,
+    f1_score,
+    precision_recall_fscore_support,
+    roc_auc_score,
+)
 
 #: Defect-length bin edges [mm] of the size reports: the issue's 0.3-5 mm core and the ranges outside it.
 SIZE_BINS_MM = (0.0, 0.3, 0.5, 1.0, 2.0, 3.0, 5.0, 10.0)
@@ -16,6 +22,15 @@ def detection_metrics(y_true, y_pred, classes) -> dict:
     return {"n": int(len(y_true)), "accuracy": float(accuracy_score(y_true, y_pred)),
             "macro_f1": float(f1_score(y_true, y_pred, labels=classes, average="macro", zero_division=0)),
             "classes": classes, "confusion": confusion_matrix(y_true, y_pred, labels=classes).tolist()}
+
+
+def class_metrics(y_true, y_pred, classes) -> list[dict]:
+    """Per class (in ``classes`` order): ``class``, ``n`` (true windows), ``precision``, ``recall``, ``f1`` [-]
+    (0 where undefined: a class never predicted or never present)."""
+    classes = list(classes)
+    p, r, f, n = precision_recall_fscore_support(y_true, y_pred, labels=classes, zero_division=0)
+    return [{"class": c, "n": int(k), "precision": float(a), "recall": float(b), "f1": float(d)}
+            for c, a, b, d, k in zip(classes, p, r, f, n, strict=True)]
 
 
 def size_metrics(y_true, y_pred, interval=None) -> dict:
