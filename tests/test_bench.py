@@ -162,6 +162,15 @@ def test_verification_catches_changed_labels_signals_and_events(prepared):
     drift["signal_rms_g"] = [[v * 1.01 for v in row] for row in drift["signal_rms_g"]]
     assert "median deviation" in "\n".join(manifest.compare_part("train", drift, frame, n)[1])
     assert "holds 40 windows where the manifest has 39" in manifest.compare_part("train", frozen, frame, 39)[1][0]
+    # one window of 40 whose dynamics alone differ (a chaotic one) is reported, not refused; two are refused
+    one = json.loads(json.dumps(frozen))
+    one["labels"][k], one["events"][k][0] = "0" * 16, one["events"][k][0] + 1
+    summary, problems = manifest.compare_part("train", one, frame, n)
+    assert problems == [] and summary["chaotic"] == [k]
+    assert summary["max_deviation"] <= manifest.RTOL_WINDOW
+    two = json.loads(json.dumps(one))
+    two["signal_rms_g"][5] = [v * 1.1 for v in two["signal_rms_g"][5]]
+    assert len(manifest.compare_part("train", two, frame, n)[1]) == 3
 
 
 # --- predictions files -----------------------------------------------------------------------------------------

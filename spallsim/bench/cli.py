@@ -84,7 +84,9 @@ def _prepare(args) -> list[str]:
     lines = [f"{args.out}: {task.name} ({task.version}) prepared and verified against its frozen manifest"]
     for part, v in info["verification"].items():
         lines.append(f"{part}: {v['windows']} windows, labels exact, block RMS within {v['max_deviation']:.2g} "
-                     f"(median {v['median_deviation']:.2g}), event times within {1e3 * v['max_event_dt_s']:.3g} ms")
+                     f"(median {v['median_deviation']:.2g}), event times within {1e3 * v['max_event_dt_s']:.3g} ms"
+                     + (f"; chaotic, dynamics not compared: sample_id {', '.join(map(str, v['chaotic']))}"
+                        if v.get("chaotic") else ""))
     lines.append(f"read it with spallsim.bench.load_split({str(args.out)!r}, 'train' | 'validation' | 'test')")
     return lines
 

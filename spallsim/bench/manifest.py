@@ -76,6 +76,12 @@ EVENT_ATOL_S = 1e-4
 #: not on another (lift-off appeared or vanished in 9 of the 1720 windows compared above); they stay labels
 #: but are not verified.
 EVENT_KINDS = ("entry", "exit_impact", "exit")
+#: Windows per part (a fraction, at least one) allowed to differ in their dynamics alone: their signals, event
+#: counts or times, and so the balls of their passes in the label digest. A window whose ball only just loses
+#: or regains contact is chaotic: measured on a ball defect's window, a freshly compiled kernel and the same
+#: kernel loaded from numba's cache differ in the last bits, and 40 ms later by a whole pass (57 vs 59 events).
+#: Another spec, seed or engine changes most windows; those are still refused.
+CHAOTIC_FRACTION = 0.01
 #: Columns of the test part's stored ground truth, where present.
 TRUTH_COLUMNS = ("sample_id", "fault", "rpm", "load_n", "snr_db", "defect_length_mm", "record")
 _SIGNALS = ("signal", "clean")
@@ -264,43 +270,48 @@ def compare_part(name: str, frozen: dict, frame: pd.DataFrame, n_samples: int | 
         return {}, [f"{name}: holds {ids.size} windows where the manifest has {len(expected)} (missing sample_id "
                     f"{ids_text(missing) or '-'}; unexpected {ids_text(unknown) or '-'})"]
     rows = [index[int(i)] for i in ids]
-    problems = _label_problems(name, ids, got["labels"], [frozen["labels"][k] for k in rows])
+    bad, problems = _label_problems(name, ids, got["labels"], [frozen["labels"][k] for k in rows])
     deviation = np.zeros(ids.size)
+    systematic = []
     for key in (k for k in got if k.endswith("_rms_g")):
         ref = np.asarray([frozen[key][k] for k in rows], dtype=float)
         dev = np.max(np.abs(np.asarray(got[key], float) - ref) / (np.abs(ref) + ATOL_G), axis=1)
         deviation = np.maximum(deviation, dev)
-        problems += _rms_problems(name, key, ids, dev)
-    dt, event_problems = _event_problems(name, ids, got.get("events"), [frozen["events"][k] for k in rows]
-                                         if "events" in frozen else None)
-    summary = {"windows": int(ids.size), "max_deviation": float(deviation.max(initial=0.0)),
-               "median_deviation": float(np.median(deviation)) if ids.size else 0.0, "max_event_dt_s": dt}
-    return summary, problems + event_problems
+        rms_bad, rms_lines, median_lines = _rms_problems(name, key, ids, dev)
+        bad, problems, systematic = bad | rms_bad, problems + rms_lines, systematic + median_lines
+    dt, event_bad, event_lines = _event_problems(name, ids, got.get("events"), [frozen["events"][k] for k in rows]
+                                                 if "events" in frozen else None)
+    bad, problems = bad | event_bad, problems + event_lines
+    chaotic = sorted(bad) if not systematic and len(bad) <= max(1, int(CHAOTIC_FRACTION * ids.size)) else []
+    calm = ~np.isin(ids, chaotic)  # the summary speaks of the windows verified in full
+    summary = {"windows": int(ids.size), "max_deviation": float(deviation[calm].max(initial=0.0)),
+               "median_deviation": float(np.median(deviation)) if ids.size else 0.0,
+               "max_event_dt_s": float(dt[calm].max(initial=0.0)), "chaotic": chaotic}
+    return summary, [] if chaotic else problems + systematic
 
 
-def _label_problems(name, ids, got, ref) -> list[str]:
+def _label_problems(name, ids, got, ref) -> tuple[set, list[str]]:
     bad = [int(i) for i, a, b in zip(ids, got, ref, strict=True) if a != b]
     if not bad:
-        return []
-    return [f"{name}: labels of {len(bad)} window(s) differ from the manifest (sample_id {ids_text(bad)}): another "
-            "spec, seed or spallsim version"]
+        return set(), []
+    return set(bad), [f"{name}: labels of {len(bad)} window(s) differ from the manifest (sample_id {ids_text(bad)}): "
+                      "another spec, seed or spallsim version"]
 
 
-def _rms_problems(name, key, ids, dev) -> list[str]:
-    out = []
+def _rms_problems(name, key, ids, dev) -> tuple[set, list[str], list[str]]:
+    """Windows beyond RTOL_WINDOW (ids, lines) and a systematic deviation (lines)."""
     bad = ids[dev > RTOL_WINDOW]
-    if bad.size:
-        out.append(f"{name}: {key[:-6]} of {bad.size} window(s) deviates by up to {dev.max():.2g} > {RTOL_WINDOW:g} "
-                   f"(sample_id {ids_text(bad)})")
-    if np.median(dev) > RTOL_MEDIAN:
-        out.append(f"{name}: {key[:-6]}'s median deviation {np.median(dev):.2g} > {RTOL_MEDIAN:g}: the windows differ "
-                   "systematically (another engine, sensor chain or noise)")
-    return out
+    lines = [f"{name}: {key[:-6]} of {bad.size} window(s) deviates by up to {dev.max():.2g} > {RTOL_WINDOW:g} "
+             f"(sample_id {ids_text(bad)})"] if bad.size else []
+    median = [f"{name}: {key[:-6]}'s median deviation {np.median(dev):.2g} > {RTOL_MEDIAN:g}: the windows differ "
+              "systematically (another engine, sensor chain or noise)"] if np.median(dev) > RTOL_MEDIAN else []
+    return {int(i) for i in bad}, lines, median
 
 
-def _event_problems(name, ids, got, ref) -> tuple[float, list[str]]:
+def _event_problems(name, ids, got, ref) -> tuple[np.ndarray, set, list[str]]:
+    """Per window its largest event-time difference [s], the windows beyond the tolerances, the lines."""
     if got is None or ref is None:
-        return 0.0, []
+        return np.zeros(len(ids)), set(), []
     n = len(EVENT_KINDS)
     g = np.asarray(got, dtype=float)
     r = np.asarray([[math.nan if v is None else v for v in row] for row in ref], dtype=float)
@@ -313,7 +324,7 @@ def _event_problems(name, ids, got, ref) -> tuple[float, list[str]]:
     if time_bad.size:
         out.append(f"{name}: event times of {time_bad.size} window(s) differ by up to {dt.max() * 1e3:.3g} ms > "
                    f"{EVENT_ATOL_S * 1e3:g} ms (sample_id {ids_text(time_bad)})")
-    return float(dt.max(initial=0.0)), out
+    return dt.max(axis=1, initial=0.0), {int(i) for i in (*counts_bad, *time_bad)}, out
 
 
 def ids_text(ids) -> str:
