@@ -169,15 +169,20 @@ class SimulationResult:
         x_in'', y_in'' [m/s^2] at ``fs_hz``; anti-aliased on first access (most uses never read
         them, and their filtering was a fifth of a batch's time).
     events : pandas.DataFrame
-        One row per ball pass over the defect that overlaps the window, columns ``ball, t_entry,
-        t_liftoff, t_bottom, t_exit_impact, t_exit`` [s from the window's start], NaN where an event
-        does not occur (or falls outside the simulated interval).
+        One row per pass of a ball over a defect that overlaps the window, columns ``ball``, ``defect``
+        (index into ``case.defects``), ``race`` (``outer`` or ``inner``: the race the pass's contact is
+        with; a ball defect strikes both in turn), ``t_entry, t_liftoff, t_bottom, t_exit_impact, t_exit``
+        [s from the window's start], NaN where an event does not occur (or falls outside the simulated
+        interval). Bottom and exit impact are the first contacts with the profile's deepest part and
+        with its exit side.
     fs_hz : float
     case : Case
     traces : dict or None
         With ``traces=True``: on the internal grid ``t`` [s], ``rho_m`` (ball centre radius,
-        shape (N_b, n)), ``x_in_m``, ``y_in_m``, and the Hertz contact forces [N] ``q_inner``,
-        ``q_surface`` (raceway or defect bottom), ``q_entry_edge``, ``q_exit_edge``.
+        shape (N_b, n)), ``x_in_m``, ``y_in_m``, and the Hertz contact forces [N] ``q_inner`` (inner
+        raceway, or the bottom of an inner-race / a ball defect's inner contact), ``q_surface`` (outer
+        raceway or an outer-side defect's bottom), ``q_entry_edge``, ``q_exit_edge`` (the defects'
+        entry-side and exit-side features).
     stats : dict
         Accepted and rejected steps, mean step [s].
     """
