@@ -347,13 +347,9 @@ class Normal(_Dist):
         return np.clip(self.mean + self.std * (-z if mirrored else z), self.low, self.high)
 
 
-class Choice(_Dist):
-    """One of ``values``, with optional ``weights`` (equal by default)."""
-
-    dist: Literal["choice"] = Field("choice", description="distribution tag")
-    values: list[Number] = Field(min_length=1, description="the possible values")
-    weights: list[Number] | None = Field(None, description="probability of each value, summing to 1; "
-                                                           "equal if omitted")
+class _Weighted(_Model):
+    """``values`` with optional ``weights`` (equal by default; each subclass declares both, so that they
+    follow its ``dist`` in the key table), drawn by inverse transform."""
 
     @_model_validator(mode="after")
     def _weights_ok(self):
@@ -362,9 +358,22 @@ class Choice(_Dist):
             raise SpecError(lines)
         return self
 
-    def ppf(self, u) -> np.ndarray:
+    def _drawn(self, u, dtype) -> np.ndarray:
+        """The values at cumulative probabilities ``u``."""
         weights = self.weights or [1.0] * len(self.values)
-        return np.asarray(self.values, dtype=float)[_pick(np.asarray(u, dtype=float), weights)]
+        return np.asarray(self.values, dtype=dtype)[_pick(np.asarray(u, dtype=float), weights)]
+
+
+class Choice(_Dist, _Weighted):
+    """One of ``values``, with optional ``weights`` (equal by default)."""
+
+    dist: Literal["choice"] = Field("choice", description="distribution tag")
+    values: list[Number] = Field(min_length=1, description="the possible values")
+    weights: list[Number] | None = Field(None, description="probability of each value, summing to 1; "
+                                                           "equal if omitted")
+
+    def ppf(self, u) -> np.ndarray:
+        return self._drawn(u, float)
 
     def bound_items(self) -> list:
         return [(("values", i), v) for i, v in enumerate(self.values)]
@@ -411,7 +420,7 @@ class FixedName(_Model):
         return {self.value}
 
 
-class ChoiceName(_Model):
+class ChoiceName(_Weighted):
     """One of ``values``, with optional ``weights`` (equal by default)."""
 
     dist: Literal["choice"] = Field("choice", description="distribution tag")
@@ -419,16 +428,8 @@ class ChoiceName(_Model):
     weights: list[Number] | None = Field(None, description="probability of each name, summing to 1; "
                                                            "equal if omitted")
 
-    @_model_validator(mode="after")
-    def _weights_ok(self):
-        lines = _check_weights(self.weights, len(self.values), "values")
-        if lines:
-            raise SpecError(lines)
-        return self
-
     def pick(self, u) -> np.ndarray:
-        weights = self.weights or [1.0] * len(self.values)
-        return np.asarray(self.values, dtype=object)[_pick(np.asarray(u, dtype=float), weights)]
+        return self._drawn(u, object)
 
     def name_items(self) -> list:
         return [(("values", i), v) for i, v in enumerate(self.values)]
