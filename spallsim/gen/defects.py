@@ -68,33 +68,32 @@ def entries(case, k_inner: float, k_outer: float, omega_cage: float, omega_shaft
     omega_cage, omega_shaft, omega_spin : float
         Nominal cage, shaft and ball-spin (relative to the ball's radial direction, negative: the
         ball turns against the cage) speeds [rad/s]; the kernel multiplies them by Phi.
+    top_factor : float
+        The largest speed over the nominal (speed profile and ripple): GE_REL, the fastest angular speed of
+        each entry's contact direction over its defect, is the nominal one times this.
 
     Returns
     -------
     ge : list of ndarray (N_GE,)
     gv : list of ndarray (n_vertices, N_GV)
-    rel_speed : list of float
-        Angular speed of each race entry's defect relative to the balls [rad/s] (bounds the step).
     n_slot : int
         Slots the entries need: one per ball entry, for a race entry as many balls as fit in its span
         and margins at half the nominal spacing (offsets are at most a quarter spacing).
     """
     b = case.bearing
     spacing = 2 * math.pi / b.n_balls
-    ge, gv, rel, n_slot = [], [], [], 0
+    ge, gv, n_slot = [], [], 0
     for index, d in enumerate(case.defects):
         centre = math.radians(-90.0 + d.angle_deg)
         half = 0.5 * d.span_rad(b)
         if isinstance(d, OuterRaceDefect):
             kinds = [(eq.KIND_OUTER, centre - half, 0.0, 1.0, k_outer, b.r_ball_m)]
             poly = _polyline(d, b.r_outer_m, 1.0, 1.0)
-            rel.append(omega_cage)
             speed = omega_cage
         elif isinstance(d, InnerRaceDefect):
             # the race overtakes the balls: they meet its leading (counter-clockwise) edge first
             kinds = [(eq.KIND_INNER, centre + half, omega_shaft, -1.0, k_inner, b.r_ball_m)]
             poly = _polyline(d, b.r_inner_m, -1.0, -1.0)
-            rel.append(omega_shaft - omega_cage)
             speed = omega_shaft - omega_cage
         elif isinstance(d, BallDefect):
             # the contact directions turn forwards against the spinning ball: its trailing edge first
@@ -122,7 +121,7 @@ def entries(case, k_inner: float, k_outer: float, omega_cage: float, omega_shaft
             n_slot += slots
             ge.append(row)
             gv.append(poly)
-    return ge, gv, rel, n_slot
+    return ge, gv, n_slot
 
 
 def stack(per_case, n_lanes: int):

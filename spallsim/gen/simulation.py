@@ -307,8 +307,6 @@ class _CaseColumns(NamedTuple):
     table: np.ndarray  # speed profile omega / omega_nominal from t = 0, SPEED_TABLE_DT_S apart
     entries: tuple  # the defects' GE rows and GV polylines
     n_slot: int
-    rel_speed: float  # largest angular speed of a race defect relative to the balls [rad/s]
-    spin_speed: float  # largest spin speed of a ball defect [rad/s] (0: none)
 
 
 def _case_columns(case: Case, t_end: float) -> _CaseColumns:
@@ -341,7 +339,7 @@ def _case_columns(case: Case, t_end: float) -> _CaseColumns:
     omega_shaft = 2 * math.pi * op.rpm / 60.0
     omega_spin = -2 * math.pi * b.fault_frequencies(op.rpm).bsf_hz * (1.0 - case.cage_slip)
     top = float(np.max(table)) * (1.0 + case.speed_ripple)
-    ge, gv, rel, n_slot = defects.entries(case, k_in, k_out, p[eq.OMEGA], omega_shaft, omega_spin, top)
+    ge, gv, n_slot = defects.entries(case, k_in, k_out, p[eq.OMEGA], omega_shaft, omega_spin, top)
     spacing = 2 * math.pi / b.n_balls
     first = case.defects[0] if case.defects else None
     # by default ball 0 starts half a spacing before the first defect's centre (for a race defect: the
@@ -350,8 +348,7 @@ def _case_columns(case: Case, t_end: float) -> _CaseColumns:
     ball0 = (centre - 0.5 * spacing if case.ball0_angle_deg is None
              else math.radians(-90.0 + case.ball0_angle_deg))
     ang = spacing * np.arange(b.n_balls) + np.radians(case.ball_offsets_deg or 0.0)
-    spin = top * abs(omega_spin) if any(isinstance(d, BallDefect) for d in case.defects) else 0.0
-    return _CaseColumns(p, ang, ball0, table, (ge, gv), n_slot, top * max(rel, default=0.0), spin)
+    return _CaseColumns(p, ang, ball0, table, (ge, gv), n_slot)
 
 
 @dataclass
@@ -368,8 +365,6 @@ class _KernelInputs:
     GV: np.ndarray
     ball0: np.ndarray
     n_slot: int
-    rel_speed: np.ndarray  # largest angular speed of a race defect relative to the balls [rad/s]
-    spin_speed: np.ndarray  # largest ball-spin speed of a ball defect [rad/s] (0: none)
 
     @classmethod
     def of(cls, cases, t_end: float) -> _KernelInputs:
@@ -382,8 +377,7 @@ class _KernelInputs:
                                              for c in cols], 1))
         GE, GV = defects.stack([c.entries for c in cols], len(cols))
         return cls(P, ANG, np.cos(ANG), np.sin(ANG), SPD, GE, GV, np.array([c.ball0 for c in cols]),
-                   max(1, max(c.n_slot for c in cols)), np.array([c.rel_speed for c in cols]),
-                   np.array([c.spin_speed for c in cols]))
+                   max(1, max(c.n_slot for c in cols)))
 
     def kernel(self):
         """(P, CA, SA, SPD, GE, GV): the leading arguments of the right-hand side."""
@@ -393,7 +387,14 @@ class _KernelInputs:
         """The inputs of lanes ``g`` (an index array of LANES lanes)."""
         pick = lambda x: np.ascontiguousarray(x[..., g])  # noqa: E731
         return _KernelInputs(*(pick(x) for x in (self.P, self.ANG, self.CA, self.SA, self.SPD, self.GE, self.GV)),
-                             self.ball0[g], self.n_slot, self.rel_speed[g], self.spin_speed[g])
+                             self.ball0[g], self.n_slot)
+
+    def fastest(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per lane the fastest angular speed [rad/s] of a ball over a race defect, and of a ball defect's
+        spin (GE_REL; 0 without such a defect)."""
+        kind, rel = self.GE[:, eq.GE_KIND], self.GE[:, eq.GE_REL]
+        race = (kind == eq.KIND_OUTER) | (kind == eq.KIND_INNER)
+        return np.where(race, rel, 0.0).max(axis=0), np.where(kind >= eq.KIND_BALL_OUT, rel, 0.0).max(axis=0)
 
     def start_state(self, k0, grid_dt: float) -> np.ndarray:
         """States at rest in static equilibrium at grid index k0 per lane (see :func:`_static_start`)."""
@@ -564,7 +565,8 @@ def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s, method):
     positions = list(range(nv)) + list(range(2 * nv, 2 * nv + eq.N_EXTRA))
     rows = [2, nv + 2, -1 - nv, -2 - nv] + (positions if traces else [])
     span_s = t_end - k_first * grid_dt
-    passes = ki.rel_speed * nb_ + np.abs(ki.spin_speed) / math.pi  # per second, all entries of a lane
+    rel_speed, spin_speed = ki.fastest()
+    passes = rel_speed * nb_ + spin_speed / math.pi  # per second, all entries of a lane
     max_ev = int(span_s * passes.max() / (2 * math.pi) * 1.5) + 4 * nb_ * max(1, ki.GE.shape[0]) + 4
     N = P.shape[1]
     out = np.zeros((N, 3, n_grid), dtype=np.float32)
@@ -573,7 +575,7 @@ def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s, method):
     n_ev = np.zeros(N, dtype=np.int64)
     stats = np.zeros((N, N_STAT))
     # a ball must not cross a race defect's slot margin within one step
-    h_max = np.minimum(max_step_s, 0.5 * SLOT_MARGIN_RAD / np.maximum(ki.rel_speed, 1e-9))
+    h_max = np.minimum(max_step_s, 0.5 * SLOT_MARGIN_RAD / np.maximum(rel_speed, 1e-9))
     arrays = (*ki.kernel(), Y0, inv_scale, k0, k_first, t_end, h_max, H_MIN_S, grid_dt, ki.n_slot,
               np.array(rows, dtype=np.int64), out, trace, ev, n_ev, stats)
     threads = nb.get_num_threads()
