@@ -80,6 +80,13 @@ def test_passes_recur_at_the_kinematic_fault_frequencies(one_second):
     assert 1.0 / np.diff(entries["t_entry"]).mean() == pytest.approx(2 * FF.bsf_hz, rel=1e-4)
 
 
+def test_every_pass_of_a_long_ball_defect_window_is_recorded():
+    """The pass records are sized from each defect's rate: 1.5 s at 1800 rpm hold 2 x BSF x 1.5 s passes."""
+    r = simulate_batch([Case(B, BallDefect(1.0, 0.2), Operating(1800, 1000))], 1.5, 48000.0)[0]
+    expected = 2 * B.fault_frequencies(1800).bsf_hz * 1.5
+    assert abs(len(r.events) - expected) <= 2
+
+
 def test_inner_race_exit_impacts_happen_in_the_load_zone_only(one_second):
     """With no clearance the loaded arc is the lower half: outside it the balls roll over the defect
     without load, and nothing strikes its exit edge."""

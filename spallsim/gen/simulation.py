@@ -565,9 +565,14 @@ def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s, method):
     positions = list(range(nv)) + list(range(2 * nv, 2 * nv + eq.N_EXTRA))
     rows = [2, nv + 2, -1 - nv, -2 - nv] + (positions if traces else [])
     span_s = t_end - k_first * grid_dt
-    rel_speed, spin_speed = ki.fastest()
-    passes = rel_speed * nb_ + spin_speed / math.pi  # per second, all entries of a lane
-    max_ev = int(span_s * passes.max() / (2 * math.pi) * 1.5) + 4 * nb_ * max(1, ki.GE.shape[0]) + 4
+    rel_speed, _ = ki.fastest()
+    # passes per second of a lane: each race entry meets every ball once per relative turn, each ball
+    # entry (one per race) its race once per spin
+    kind = ki.GE[:, eq.GE_KIND]
+    race = (kind == eq.KIND_OUTER) | (kind == eq.KIND_INNER)
+    per_turn = np.where(race, nb_, np.where(kind >= eq.KIND_BALL_OUT, 1, 0))
+    passes = (per_turn * ki.GE[:, eq.GE_REL]).sum(axis=0) / (2 * math.pi)
+    max_ev = int(span_s * passes.max() * 1.5) + 4 * nb_ * max(1, ki.GE.shape[0]) + 4
     N = P.shape[1]
     out = np.zeros((N, 3, n_grid), dtype=np.float32)
     trace = np.zeros((N, len(rows) - 4, n_grid if traces else 0))
