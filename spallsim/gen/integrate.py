@@ -167,8 +167,9 @@ def update_slots(Y, CA, SA, GE, slot, search, h):
                 j = (first + int(sign) * k) % nball
                 c = Y[ic, l] * CA[j, l] - Y[ic + 1, l] * SA[j, l]
                 s = Y[ic + 1, l] * CA[j, l] + Y[ic, l] * SA[j, l]
-                e0c, e0s = _turned(kind, phi0, rate, phase, c, s, GE[e, GE_E0C, l], GE[e, GE_E0S, l])
-                e1c, e1s = _turned(kind, phi0, rate, phase, c, s, GE[e, GE_E1C, l], GE[e, GE_E1S, l])
+                cr, sr = body_frame(kind, 1.0, 0.0, phi0, rate, phase, c, s)  # (1, 0) for the fixed outer race
+                e0c, e0s = cr * GE[e, GE_E0C, l] - sr * GE[e, GE_E0S, l], sr * GE[e, GE_E0C, l] + cr * GE[e, GE_E0S, l]
+                e1c, e1s = cr * GE[e, GE_E1C, l] - sr * GE[e, GE_E1S, l], sr * GE[e, GE_E1C, l] + cr * GE[e, GE_E1S, l]
                 if kind == KIND_BALL_IN:  # the inner contact faces the other way
                     c = -c
                     s = -s
