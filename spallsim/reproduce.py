@@ -492,12 +492,11 @@ def fault_lines(bearing, rpm: float) -> dict:
             "2 BSF + FTF": 2 * ff.bsf_hz + ff.ftf_hz}
 
 
-def plot_fault(result, path) -> None:
-    """Waveform with the passes marked (entries by race), and the squared envelope spectrum against
-    shaft order with the fault orders marked."""
+def plot_fault(result, f, s, path) -> None:
+    """Waveform with the passes marked (exit impacts by race), and the squared envelope spectrum ``f`` [Hz],
+    ``s`` against shaft order with the fault orders marked."""
     b, rpm = result.case.bearing, result.case.operating.rpm
     fr = b.fault_frequencies(rpm).shaft_hz
-    f, s = squared_envelope_spectrum(result.acceleration, result.fs_hz, band_hz=FAULTS_BAND_HZ)
     fig = new_figure(figsize=(10, 6.5))
     ax_t, ax_f = fig.subplots(2, 1)
     show = result.t < 0.1
@@ -549,7 +548,7 @@ def reproduce_faults(out_dir) -> dict:
         lines[name] = {k: line_to_background_db(f, s, v, 0.6)
                        for k, v in fault_lines(r.case.bearing, r.case.operating.rpm).items()}
         files.append(out / f"{name}.png")
-        plot_fault(r, files[-1])
+        plot_fault(r, f, s, files[-1])
     table = ["# Squared envelope lines of each fault type", "",
              f"6205, {PAPER_OPERATING.rpm:g} rpm, {PAPER_OPERATING.load_n:g} N, {FAULTS_DURATION_S:g} s at "
              f"{FAULTS_FS_HZ / 1e3:g} kHz, band {FAULTS_BAND_HZ[0] / 1e3:g}-{FAULTS_BAND_HZ[1] / 1e3:g} kHz: "
