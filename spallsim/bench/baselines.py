@@ -39,6 +39,7 @@ import pandas as pd
 from sklearn.base import BaseEstimator, RegressorMixin, clone
 
 from spallsim import __version__
+from spallsim._threads import pinned_threads
 from spallsim.bench import corpus, scoring
 from spallsim.bench.tasks import TASK_NAMES, VERSION, Task, load_task
 from spallsim.datasets import write_text_atomic
@@ -347,12 +348,8 @@ def _one_torch_thread():
     except ImportError:  # no torch, no CNN baseline: nothing to pin
         yield
         return
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
+    with pinned_threads(torch.get_num_threads, torch.set_num_threads):
         yield
-    finally:
-        torch.set_num_threads(threads)
 
 
 def _compact(pred: pd.DataFrame) -> dict:

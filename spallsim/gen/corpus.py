@@ -9,7 +9,6 @@ written, and :func:`regenerate` rebuilds one row on its own.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import math
@@ -24,6 +23,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 
 from spallsim import __version__
+from spallsim._threads import pinned_threads
 from spallsim.datasets.schema import (
     EVENT_TYPE,
     LABEL_COLUMNS,
@@ -460,15 +460,9 @@ def regenerate(out_dir, sample_id: int) -> dict:
         return simulate_rows(rows, spec.bearings, sensor_columns(rows), manifest["with_clean"])[0]
 
 
-@contextlib.contextmanager
 def _one_engine_thread():
     """Run the engine single-threaded in this thread (as a corpus worker does), then restore."""
-    threads = numba.get_num_threads()
-    numba.set_num_threads(1)
-    try:
-        yield
-    finally:
-        numba.set_num_threads(threads)
+    return pinned_threads(numba.get_num_threads, numba.set_num_threads)
 
 
 def dataset_card(spec: CorpusSpec, manifest: dict, plan: pd.DataFrame) -> str:
