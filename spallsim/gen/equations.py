@@ -308,7 +308,7 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
             diag[k, Q_BOT, l] = q1
             diag[k, Q_EX, l] = q2
     # The ball loop gave every ball its raceway contacts: take back those a defect replaced, add the
-    # defects' forces, and damp while the ball touches anything (once per ball: W_FR marks it done).
+    # defects' forces, and damp while the ball touches anything (once per ball: applying resets its rows).
     for k in range(slot.shape[0]):
         for l in range(LANES):
             j = slot[k, 0, l]
