@@ -71,6 +71,8 @@ LABEL_COLUMNS = {
     "defect_profile": (pa.string(), "-", "rectangular, sloped or rounded: the first defect's depth profile (null if "
                                          "healthy)"),
     "defect_ball": (pa.float64(), "-", "index of the defective ball (NaN without a ball defect)"),
+    "ball_diameter_spread_um": (pa.float64(), "um", "largest minus smallest ball diameter of the bearing (0: equal "
+                                                    "balls)"),
 }
 
 

@@ -17,6 +17,11 @@ CATALOG = {
 }
 
 
+#: Largest |ball diameter deviation| [um] a case or spec takes: ten times ISO 3290-1's lot diameter variation of
+#: grade G40 (2 um), the coarsest grade in common bearings.
+BALL_DEVIATION_MAX_UM = 20.0
+
+
 @dataclass(frozen=True)
 class FaultFrequencies:
     """Kinematic fault frequencies [Hz] for a stationary outer race."""

@@ -83,6 +83,17 @@ def _generation_rng(row) -> np.random.Generator:
     return np.random.default_rng(seq)
 
 
+def _ball_deviations_um(row, n_balls: int) -> tuple | None:
+    """Each ball's diameter deviation [um], uniform within +-half the row's ``ball_diameter_variation_um``, from
+    the sample's third stream (spawn_key (i, 3)): a stream of its own leaves every earlier draw as it was. None for
+    equal balls."""
+    spread = float(_row_value(row, "ball_diameter_variation_um", 0.0))
+    if spread == 0.0:
+        return None
+    seq = np.random.SeedSequence(int(row["seed_entropy"]), spawn_key=(int(row["sample_id"]), 3))
+    return tuple(spread * (np.random.default_rng(seq).random(n_balls) - 0.5))
+
+
 def _profile(name: str, edge_fraction: float) -> tuple:
     """The depth profile of a plan's profile name (``sloped`` with its edge fraction)."""
     return PROFILES[name](float(edge_fraction)) if name == "sloped" else PROFILES[name]()
@@ -135,7 +146,8 @@ def _case(row, rng: np.random.Generator, bearings) -> Case:
     return Case(bearing, None if not defects else defects[0] if len(defects) == 1 else defects, operating,
                 ball0_angle_deg=rng.uniform(-180.0, 180.0), cage_slip=slip, ball_offsets_deg=tuple(offsets),
                 speed_ripple=float(row["speed_ripple"]), speed_ripple_phase_deg=rng.uniform(-180.0, 180.0),
-                speed_profile=_speed_profile(row, float(row["duration_s"])))
+                speed_profile=_speed_profile(row, float(row["duration_s"])),
+                ball_diameter_deviations_um=_ball_deviations_um(row, bearing.n_balls))
 
 
 def mean_rpm(case: Case, duration_s: float) -> float:
@@ -216,6 +228,7 @@ def shard_row(result, signal, duration_s: float, params, stored, *, speed_profil
         "rpm_end": case.operating.rpm if speed is None else float(speed.rpm_at(duration_s)),
         "defect_profile": defects[0]["profile"] if defects else None,
         "defect_ball": next((float(x["ball"]) for x in defects if x["kind"] == "ball"), math.nan),
+        "ball_diameter_spread_um": float(np.ptp(case.ball_radius_deviations_m()) * 2e6),
         "defects": defects,
     }
 

@@ -100,7 +100,7 @@ def entries(case, k_inner: float, k_outer: float, omega_cage: float, omega_shaft
             phi0 = math.radians(d.angle_deg) - half
             kinds = [(eq.KIND_BALL_OUT, phi0, omega_spin, 1.0, k_outer, b.r_outer_m),
                      (eq.KIND_BALL_IN, phi0, omega_spin, 1.0, k_inner, b.r_inner_m)]
-            poly = _polyline(d, b.r_ball_m, -1.0, 1.0)
+            poly = _polyline(d, b.r_ball_m + case.ball_radius_deviations_m()[d.ball], -1.0, 1.0)
             speed = abs(omega_spin)
         else:
             raise ValueError(f"defect={d!r} is not a defect")

@@ -55,6 +55,9 @@ IM_IN, K_S, C_S, IM_R, K_R, C_R, IM_B, C_ROL = 0, 1, 2, 3, 4, 5, 6, 7
 K_IN, K_OUT, R_B, R_I, R_O, RHO_NOM, LOAD_Y, GRAV, OMEGA = 8, 9, 10, 11, 12, 13, 14, 15, 16
 DEPTH, RIP_S, RIP_C, LOAD_X, SPD_INV_DT = 17, 18, 19, 20, 21
 N_PAR = 22
+# Rows BALL_DR .. BALL_DR + nb of P (after the rows above): ball j's radius minus r_b [m], the scatter of ball
+# diameters within a grade (zero: equal balls). A bigger ball is compressed more by both races at once.
+BALL_DR = N_PAR
 N_EXTRA = 4  # state rows after the velocities: cage phasor, tau, Phi
 
 # Defect entries GE[entry, field, lane]. A ball defect is two entries, one per race it strikes.
@@ -92,6 +95,11 @@ def n_states(n_balls: int) -> int:
     return 2 * (3 + n_balls) + N_EXTRA
 
 
+def n_params(n_balls: int) -> int:
+    """Number of parameter rows: N_PAR, then one radius deviation per ball."""
+    return N_PAR + n_balls
+
+
 @nb.njit(inline="always")
 def hertz(k, d):
     """Hertz force K [d]_+^1.5 [N] for a deflection d [m] (compression positive)."""
@@ -115,12 +123,14 @@ def ball_geometry(c0, s0, ca, sa, rho, xi, yi, r_inner, r_ball):
 
 @nb.njit(inline="always")
 def ball_contact(Y, P, CA, SA, j, l):
-    """Ball j of lane l: direction (c, s), centre radius rho and the rest of :func:`ball_geometry`."""
+    """Ball j of lane l: direction (c, s), centre radius rho, the rest of :func:`ball_geometry`, and the
+    outer-raceway deflection u_j + (r_b,j - r_b) [m]."""
     ic = Y.shape[0] - N_EXTRA
     rho = P[RHO_NOM, l] + Y[3 + j, l]
+    dr = P[BALL_DR + j, l]
     c, s, dx, dy, inv_dist, d_in = ball_geometry(Y[ic, l], Y[ic + 1, l], CA[j, l], SA[j, l], rho, Y[0, l], Y[1, l],
-                                                 P[R_I, l], P[R_B, l])
-    return c, s, rho, dx, dy, inv_dist, d_in
+                                                 P[R_I, l], P[R_B, l] + dr)
+    return c, s, rho, dx, dy, inv_dist, d_in, Y[3 + j, l] + dr
 
 
 @nb.njit(inline="always")
@@ -181,10 +191,11 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
             kind = GE[e, GE_KIND, l]
             sign = GE[e, GE_SIGN, l]
             rho = P[RHO_NOM, l] + Y[3 + j, l]
+            dr = P[BALL_DR + j, l]
             xi = Y[0, l]
             yi = Y[1, l]
             c, s, dx, dy, inv_dist, d_in = ball_geometry(Y[ic, l], Y[ic + 1, l], CA[j, l], SA[j, l], rho, xi, yi,
-                                                         P[R_I, l], P[R_B, l])
+                                                         P[R_I, l], P[R_B, l] + dr)
             bx = rho * c
             by = rho * s
             cr, sr = body_frame(kind, GE[e, GE_C0, l], GE[e, GE_S0, l], GE[e, GE_PHI0, l], GE[e, GE_RATE, l],
@@ -215,8 +226,10 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
                 d_any = d_in  # the raceway contact this defect leaves in place
             else:
                 W[W_MIN, j, l] = 0.0
-                d_any = Y[3 + j, l]
+                d_any = Y[3 + j, l] + dr  # the outer raceway's
             rq = GE[e, GE_RQ, l]
+            if kind <= KIND_INNER:  # the partner is this ball, of its own size (a ball defect's is a race)
+                rq += dr
             kh = GE[e, GE_K, l]
             best0, best1, best2 = OUTSIDE, OUTSIDE, OUTSIDE
             q0, q1, q2 = 0.0, 0.0, 0.0
@@ -322,10 +335,11 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
             m_out = W[W_MOUT, j, l]
             if (m_in == 1.0) & (m_out == 1.0) & (W[W_FR, j, l] == 0.0) & (W[W_TOUCH, j, l] == 0.0):
                 continue  # no defect under this ball: the ball loop was right
+            dr = P[BALL_DR + j, l]
             c, s, dx, dy, inv_dist, d_in = ball_geometry(Y[ic, l], Y[ic + 1, l], CA[j, l], SA[j, l],
                                                          P[RHO_NOM, l] + Y[3 + j, l], Y[0, l], Y[1, l],
-                                                         P[R_I, l], P[R_B, l])
-            d_out = Y[3 + j, l]
+                                                         P[R_I, l], P[R_B, l] + dr)
+            d_out = Y[3 + j, l] + dr
             q_in = hertz(P[K_IN, l], d_in) * inv_dist * (1.0 - m_in)
             dY[nv, l] += q_in * dx
             dY[nv + 1, l] += q_in * dy
@@ -348,8 +362,8 @@ def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
     ----------
     Y : ndarray, shape (n_states, LANES)
         States of LANES bearings (see module docstring).
-    P : ndarray, shape (N_PAR, L)
-        Parameters, rows as the module constants.
+    P : ndarray, shape (N_PAR + nb, L)
+        Parameters, rows as the module constants, then each ball's radius deviation (BALL_DR).
     CA, SA : ndarray, shape (nb, L)
         cos and sin of each ball's angle ahead of the cage reference, 2 pi j / N_b plus any offset.
     SPD : ndarray, shape (n_knots >= 2, L)
@@ -399,8 +413,7 @@ def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
         dY[nv + 1, l] = 0.0
     for j in range(nball):
         for l in range(LANES):
-            c, s, rho, dx, dy, inv_dist, d_in = ball_contact(Y, P, CA, SA, j, l)
-            d_out = Y[3 + j, l]
+            c, s, rho, dx, dy, inv_dist, d_in, d_out = ball_contact(Y, P, CA, SA, j, l)
             q_in = hertz(P[K_IN, l], d_in) * inv_dist
             dY[nv, l] -= q_in * dx
             dY[nv + 1, l] -= q_in * dy
@@ -444,5 +457,4 @@ def ball_deflections(Y, P, CA, SA, d_in, d_out):
     """Signed inner- and outer-raceway deflections [m] of every ball, d_in[j, l] and d_out[j, l]."""
     for j in range(d_in.shape[0]):
         for l in range(Y.shape[1]):
-            d_in[j, l] = ball_contact(Y, P, CA, SA, j, l)[6]
-            d_out[j, l] = Y[3 + j, l]
+            d_in[j, l], d_out[j, l] = ball_contact(Y, P, CA, SA, j, l)[6:]

@@ -21,7 +21,7 @@ from spallsim import _libm
 from spallsim._validate import check_choice, check_memory, check_range
 from spallsim.gen import defects
 from spallsim.gen import equations as eq
-from spallsim.gen.bearing import Bearing
+from spallsim.gen.bearing import BALL_DEVIATION_MAX_UM, Bearing
 from spallsim.gen.integrate import (
     EV_BALL,
     EV_BOTTOM,
@@ -117,6 +117,11 @@ class Case:
     speed_profile : SpeedProfile, optional
         Shaft speed against time; the cage, shaft and ball-spin angles are integrated from it (the
         static start is at its speed at t = 0). ``operating.rpm`` then only names the nominal speed.
+    ball_diameter_deviations_um : tuple of float, optional
+        Each ball's diameter minus the nominal ``bearing.ball_diameter_mm`` [um], at most
+        BALL_DEVIATION_MAX_UM either way. Balls of one bearing differ within their grade's lot diameter
+        variation (ISO 3290-1: 0.5 um for G10 to 2 um for G40): a bigger ball is squeezed harder and carries
+        more of the load, so every pass of it over a defect is stronger, once per cage revolution.
     """
 
     bearing: Bearing
@@ -129,6 +134,7 @@ class Case:
     speed_ripple: float = 0.0
     speed_ripple_phase_deg: float = 0.0
     speed_profile: SpeedProfile | None = None
+    ball_diameter_deviations_um: tuple | None = None
 
     def __post_init__(self):
         if not isinstance(self.bearing, Bearing):
@@ -157,6 +163,18 @@ class Case:
             quarter = 90.0 / self.bearing.n_balls
             for v in self.ball_offsets_deg:
                 check_range("ball_offsets_deg", v, -quarter, quarter)
+        if self.ball_diameter_deviations_um is not None:
+            if len(self.ball_diameter_deviations_um) != self.bearing.n_balls:
+                raise ValueError(f"ball_diameter_deviations_um has {len(self.ball_diameter_deviations_um)} values; "
+                                 f"the bearing has n_balls={self.bearing.n_balls}")
+            for v in self.ball_diameter_deviations_um:
+                check_range("ball_diameter_deviations_um", v, -BALL_DEVIATION_MAX_UM, BALL_DEVIATION_MAX_UM,
+                            low_open=False, high_open=False)
+
+    def ball_radius_deviations_m(self) -> np.ndarray:
+        """Each ball's radius minus the nominal one [m] (zeros for equal balls)."""
+        dev = self.ball_diameter_deviations_um
+        return np.zeros(self.bearing.n_balls) if dev is None else 0.5e-6 * np.asarray(dev, dtype=float)
 
     @property
     def defects(self) -> tuple:
@@ -480,7 +498,8 @@ def _case_columns(case: Case, t_end: float) -> _CaseColumns:
     b, op, dyn = case.bearing, case.operating, case.dynamics
     k_in, k_out = b.hertz_constants()
     wn = 2 * math.pi * dyn.resonator_hz
-    p = np.zeros(eq.N_PAR)
+    p = np.zeros(eq.n_params(b.n_balls))
+    p[eq.BALL_DR:] = case.ball_radius_deviations_m()
     p[eq.IM_IN], p[eq.K_S], p[eq.C_S] = 1 / dyn.inner_race_mass_kg, dyn.shaft_stiffness_n_m, dyn.shaft_damping_ns_m
     p[eq.IM_R] = 1 / dyn.resonator_mass_kg
     p[eq.K_R] = dyn.resonator_mass_kg * wn * wn

@@ -73,7 +73,7 @@ from pydantic_core import core_schema
 from scipy.special import ndtr, ndtri
 
 from spallsim import _libm
-from spallsim.gen.bearing import CATALOG, Bearing
+from spallsim.gen.bearing import BALL_DEVIATION_MAX_UM, CATALOG, Bearing
 from spallsim.gen.parameters import PROFILES
 from spallsim.gen.sensor import PARAM_RANGES
 
@@ -119,7 +119,7 @@ PLAN_COLUMNS: tuple[str, ...] = (
     "defect2_depth_mm", "defect2_angle_deg", "defect2_profile", "defect2_edge_fraction",
     # the load's direction and the speed profile over the window
     "load_angle_deg", "speed_profile", "ramp_fraction", "fluctuation", "fluctuation_hz", "fluctuation_phase_deg",
-    "rpm_start", "rpm_end",
+    "rpm_start", "rpm_end", "ball_diameter_variation_um",
 )
 #: Slot of each drawn quantity in a sample's uniform stream; sensor parameters take slots from _N_FIXED_SLOTS on.
 _SLOTS = {"split": 0, "fault": 1, "bearing": 2, "length": 3, "depth": 4, "angle": 5, "rpm": 6, "load_n": 7,
@@ -129,7 +129,7 @@ _N_FIXED_SLOTS = len(_SLOTS)
 #: Append new ones; never reorder.
 _SLOTS_2 = {"pair": 0, "length_2": 1, "depth_2": 2, "angle_2": 3, "profile": 4, "profile_2": 5, "edge_fraction": 6,
             "edge_fraction_2": 7, "ball": 8, "load_angle": 9, "speed_profile": 10, "ramp_fraction": 11,
-            "fluctuation": 12, "fluctuation_hz": 13, "fluctuation_phase": 14}
+            "fluctuation": 12, "fluctuation_hz": 13, "fluctuation_phase": 14, "ball_diameter_variation": 15}
 #: Plan columns holding names (None where they do not apply).
 _NAME_COLUMNS = ("defect_kind", "defect_profile", "defect2_kind", "defect2_profile", "speed_profile")
 #: Longest defect a spec may draw [mm] (benchmark size predictions are held to it too).
@@ -521,6 +521,12 @@ class Bearings(_Model):
     custom: dict[str, CustomBearing] = Field(default_factory=dict, description="user-defined geometries: "
                                              "`[bearings.custom.NAME]` with n_balls, ball_diameter_mm, "
                                              "pitch_diameter_mm, contact_angle_deg, clearance_um")
+    ball_diameter_variation_um: Annotated[
+        Distribution, Bounds(0.0, BALL_DEVIATION_MAX_UM, low_open=False, high_open=False, unit="um")] = Field(
+        Fixed(value=0.0), description="spread of the ball diameters within one bearing (ISO 3290-1's lot diameter "
+                                      "variation: 0.5 um for grade G10 to 2 um for G40): each ball's diameter is "
+                                      "drawn uniformly within +-half of it, so every defect is modulated at the "
+                                      "cage rate")
 
     @_model_validator(mode="after")
     def _known(self):
@@ -903,6 +909,8 @@ class CorpusSpec(_Model):
             "fluctuation_phase_deg": np.where(sine, phase, np.nan),
             "rpm_start": np.where(ramp, start, np.where(sine, rpm * (1 + a * sin0), rpm)),
             "rpm_end": np.where(ramp, start * (1 + f), np.where(sine, rpm * (1 + a * sin1), rpm)),
+            "ball_diameter_variation_um": self.bearings.ball_diameter_variation_um.ppf(
+                v[:, s["ball_diameter_variation"]]),
         })
         return out
 
