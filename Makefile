@@ -1,11 +1,11 @@
-# `make demo` and `make test` each set up everything on a fresh machine with Python 3.11 and pip.
+# `make demo`, `make test` and `make docs` each set up everything on a fresh machine with Python 3.11 and pip.
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 OUT ?= demo-out
 
-.PHONY: demo test test-cpu-sensitive lint bench clean-cache
+.PHONY: demo test test-cpu-sensitive lint bench docs clean-cache
 
 # `make test CPU=generic` (or demo, bench) runs as an older x86-64 CPU would: numba's kernels compiled for SSE2
 # without FMA, and numpy's, glibc's and torch's AVX / AVX2 / AVX-512 code paths switched off.
@@ -20,7 +20,7 @@ endif
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -c constraints.txt -e '.[plot,dev,ml,dist]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[plot,dev,ml,dist,docs]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -49,6 +49,18 @@ test-cpu-sensitive: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/engine.py
 	$(PY) bench/corpus.py
+
+# HTML in docs/_build/html (index.html): docs/model.md (the physics), the gallery of the `reproduce` figures (made
+# first, into docs/_build/gallery) and the API pages (generated into docs/generated). -E reads every page on every
+# build, so every warning is printed; they are not fatal (no -W) while some docstrings under spallsim/ still trip
+# docutils (`|x|` read as a substitution).
+docs: $(STAMP)
+	rm -rf docs/_build/gallery docs/generated
+	mkdir -p docs/_build/gallery
+	$(VENV)/bin/spallsim reproduce paper --out docs/_build/gallery/paper
+	$(VENV)/bin/spallsim reproduce faults --out docs/_build/gallery/faults
+	$(VENV)/bin/sphinx-build -E -b html docs docs/_build/html
+	@echo "docs: docs/_build/html/index.html"
 
 # numba caches each kernel keyed on its own file only: after editing equations.py, kernels in
 # other modules that inline it would keep stale machine code.
