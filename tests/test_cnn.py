@@ -92,6 +92,19 @@ def test_envelope_grid_puts_the_bpfo_line_at_its_order_whatever_the_speed_and_ra
             assert f[peak] > 1.0  # over 10x the row's median background
 
 
+def test_a_running_median_background_leaves_only_the_lines():
+    """Divided by a 1-order running median, the envelope grid of bursts at BPFO is 0 (log10 1) away from the
+    lines, below and far above BPFO, and the BPFO line stands over 10x its neighbourhood."""
+    rpm, bpfo = 1500.0, B6205.fault_frequencies(1000.0).orders()["bpfo"]
+    x = bursts(bpfo * rpm / 60, 0.5, 24000.0)
+    prep = Preprocessing("envelope", 24000.0, 12000, background_orders=1.0)
+    f, o = prep.features([x], 24000.0, rpm)[0], prep.orders
+    off_line = np.all([np.abs(o - k * bpfo) > 0.3 for k in range(1, 6)], axis=0)
+    assert abs(np.median(f[off_line & (o < 1.5)])) < 0.1 and abs(np.median(f[off_line & (o > 12)])) < 0.1
+    peak = np.argmin(np.abs(o - bpfo))
+    assert f[peak - 1:peak + 2].max() > 1.0
+
+
 def test_raw_representation_is_resampled_cut_and_standardised():
     prep = Preprocessing("raw", fs_hz=12000.0, n_samples=3000)
     x = 5 + 2 * np.random.default_rng(0).normal(size=15000)  # 0.3125 s at 48 kHz: 3750 at 12 kHz
@@ -130,10 +143,10 @@ def test_classifier_learns_more_than_two_classes():
             labels.append("healthy")
         return pd.concat(frames, ignore_index=True), np.array(labels)
 
-    (X, y), (Xt, yt) = make(range(10)), make(range(100, 103))
+    (X, y), (Xt, yt) = make(range(20)), make(range(100, 103))
     clf = CNNClassifier(**FAST).fit(X, y)
     assert list(clf.classes_) == ["ball", "healthy", "inner_race", "outer_race"]
-    assert np.mean(clf.predict(Xt) == yt) >= 10 / 12  # chance is 1/4
+    assert np.mean(clf.predict(Xt) == yt) >= 10 / 12  # chance is 1/4; measured 10, 10 and 11 for seeds 0-2
     p = clf.predict_proba(Xt)
     assert p.shape == (len(Xt), 4) and np.allclose(p.sum(axis=1), 1)
     assert clf.net_.head[-1].out_features == 4
@@ -160,7 +173,7 @@ def test_early_stopping_keeps_the_best_epoch():
     rng = np.random.default_rng(3)
     X = rows([rng.normal(size=3000) for _ in range(40)], 12000.0, 1200.0)
     y = rng.choice(["a", "b"], size=40)
-    kw = dict(learning_rate=1e-2, patience=5, max_epochs=60, random_state=0)
+    kw = dict(learning_rate=1e-2, patience=5, max_epochs=60, random_state=1)  # its best epoch is 5, not the first
     stopped = CNNClassifier(**kw).fit(X, y)
     n = len(stopped.history_["val_loss"])
     assert stopped.best_epoch_ == int(np.argmin(stopped.history_["val_loss"]))
@@ -273,3 +286,11 @@ def test_torch_windows_refuse_a_class_outside_the_given_ones(quick_corpus):
     assert str(info.value) == ("fault='outer_race' occurs in split 'train' but is not one of the classes "
                                "['healthy'] (a class the training split lacks)")
     assert TorchWindows(quick_corpus, "train", label="fault").classes == ["healthy", "outer_race"]
+
+
+def test_a_model_saved_before_the_running_median_keeps_the_windows_median(classifier):
+    config, arrays = classifier.to_state()
+    del config["params"]["background_orders"], config["preprocessing"]["background_orders"]
+    old = CNNClassifier.from_state(config, arrays)
+    assert old.background_orders == 0.0 and old.preprocessing_.background_orders == 0.0
+    assert classifier.background_orders == 1.0

@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import torch
+from scipy.ndimage import median_filter
 from scipy.signal import resample_poly
 from sklearn.base import BaseEstimator, ClassifierMixin, RegressorMixin
 from sklearn.model_selection import train_test_split
@@ -65,6 +66,8 @@ class Preprocessing:
         ``n_samples``, shorter ones refused.
     max_order, order_resolution : float
         The envelope grid ``order_resolution, 2 order_resolution, ..., max_order`` [shaft orders].
+    background_orders : float
+        Width of the running median that each envelope bin is divided by [shaft orders]; 0: the row's median.
     offset, scale : float
         Fitted normalisation: inputs are (feature - offset) / scale.
     """
@@ -74,6 +77,7 @@ class Preprocessing:
     n_samples: int
     max_order: float = 20.0
     order_resolution: float = 0.05
+    background_orders: float = 0.0  # models saved before it existed divided by the row's median
     offset: float = 0.0
     scale: float = 1.0
 
@@ -117,9 +121,15 @@ class Preprocessing:
         _, s = order_spectrum(x, self.fs_hz, check_positive("rpm", float(rpm)), max_order=self.max_order,
                               resolution=self.order_resolution)
         s = s[1:]
-        median = np.median(s)
-        # relative to the row's own background: the gain of a sensor (synthetic vs real) drops out
-        return np.log10(np.maximum(s / median if median > 0 else s, _LOG_FLOOR))
+        # relative to the row's own background: the gain of a sensor (synthetic vs real) drops out, and with a
+        # running median also the slope that the sensor's resonances and the noise colour give the spectrum,
+        # so that only lines stand out
+        if self.background_orders > 0:
+            cells = 2 * int(round(0.5 * self.background_orders / self.order_resolution)) + 1
+            background = median_filter(s, size=max(cells, 3), mode="nearest")
+        else:
+            background = np.full_like(s, np.median(s))
+        return np.log10(np.maximum(np.divide(s, background, out=s.copy(), where=background > 0), _LOG_FLOOR))
 
     def _window(self, i: int, x, fs_row: float) -> np.ndarray:
         x = np.asarray(x, dtype=np.float32)  # the corpus' precision; float64 would double the cost of raw epochs
@@ -418,7 +428,7 @@ class _CNNBase(BaseEstimator):
 
     def _preprocessing(self, fs_hz: float, n_samples: int) -> Preprocessing:
         return Preprocessing(self.representation, fs_hz, n_samples, float(self.max_order),
-                             float(self.order_resolution))
+                             float(self.order_resolution), float(self.background_orders))
 
     def _check_params(self) -> None:
         check_choice("representation", self.representation, REPRESENTATIONS)
@@ -427,6 +437,8 @@ class _CNNBase(BaseEstimator):
         for name in ("learning_rate", "max_order", "order_resolution", "batch_size", "max_epochs", "kernel_size",
                      "raw_stride"):
             check_positive(name, getattr(self, name))
+        check_range("background_orders", self.background_orders, 0.0, float(self.max_order), low_open=False,
+                    high_open=False)
         check_range("weight_decay", self.weight_decay, 0.0, low_open=False)
         check_range("patience", self.patience, 0.0, low_open=False)
         if not self.channels:
@@ -464,7 +476,8 @@ class _CNNBase(BaseEstimator):
         """The fitted estimator that :meth:`to_state` described."""
         if config.get("class") != cls.__name__:
             raise ValueError(f"config class={config.get('class')!r} is not {cls.__name__!r}")
-        est = cls(**{**config["params"], "channels": tuple(config["params"]["channels"])})
+        params = {"background_orders": 0.0, **config["params"]}  # saved before the option: the window's median
+        est = cls(**{**params, "channels": tuple(params["channels"])})
         est.preprocessing_ = Preprocessing(**config["preprocessing"])
         est.input_spec_ = dict(config["input_spec"])
         est.architecture_ = dict(config["architecture"])
@@ -503,6 +516,10 @@ _COMMON_PARAMS_DOC = """representation : str
     max_order, order_resolution : float
         Envelope grid: ``order_resolution, ..., max_order`` [shaft orders]. 20 orders hold three harmonics of
         BPFO and BPFI of common bearings; 0.05 is finer than the SES bins of a 1 s window at 900 rpm (0.067).
+    background_orders : float
+        Each envelope bin is divided by the running median over this many orders around it [shaft orders]: what
+        the network sees are lines over their local background, not the spectrum's slope, which the rig's
+        resonances and noise colour set (0: the window's median; models saved before this option divide by it).
     channels : tuple of int
         Output channels of each convolution block (each halves the envelope grid / quarters a raw window).
     kernel_size : int
@@ -561,13 +578,14 @@ class CNNClassifier(ClassifierMixin, _CNNBase):
     _default_label = "fault"
 
     def __init__(self, representation="envelope", fs_hz=None, max_order=20.0, order_resolution=0.05,
-                 channels=(16, 32, 32), kernel_size=7, raw_stride=16, dropout=0.2, learning_rate=1e-3,
-                 weight_decay=1e-4, batch_size=32, max_epochs=100, patience=10, validation_fraction=0.2,
-                 random_state=0, progress=False, augment=False):
+                 background_orders=1.0, channels=(16, 32, 32), kernel_size=7, raw_stride=16, dropout=0.2,
+                 learning_rate=1e-3, weight_decay=1e-4, batch_size=32, max_epochs=100, patience=10,
+                 validation_fraction=0.2, random_state=0, progress=False, augment=False):
         self.representation = representation
         self.fs_hz = fs_hz
         self.max_order = max_order
         self.order_resolution = order_resolution
+        self.background_orders = background_orders
         self.channels = channels
         self.kernel_size = kernel_size
         self.raw_stride = raw_stride
@@ -665,13 +683,14 @@ class CNNRegressor(RegressorMixin, _CNNBase):
     _default_label = "defect_length_mm"
 
     def __init__(self, representation="raw", fs_hz=None, max_order=20.0, order_resolution=0.05,
-                 channels=(16, 32, 32), kernel_size=7, raw_stride=16, dropout=0.2, learning_rate=1e-3,
-                 weight_decay=1e-4, batch_size=32, max_epochs=40, patience=15, validation_fraction=0.2,
-                 random_state=0, progress=False, interval_alpha=0.1):
+                 background_orders=1.0, channels=(16, 32, 32), kernel_size=7, raw_stride=16, dropout=0.2,
+                 learning_rate=1e-3, weight_decay=1e-4, batch_size=32, max_epochs=40, patience=15,
+                 validation_fraction=0.2, random_state=0, progress=False, interval_alpha=0.1):
         self.representation = representation
         self.fs_hz = fs_hz
         self.max_order = max_order
         self.order_resolution = order_resolution
+        self.background_orders = background_orders
         self.channels = channels
         self.kernel_size = kernel_size
         self.raw_stride = raw_stride
