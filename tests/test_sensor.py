@@ -79,6 +79,33 @@ def test_add_noise_at_snr_hits_the_requested_snr_and_uses_the_reference_floor():
         sensor.add_noise_at_snr(np.zeros(100), 20.0, 0.5, rng)
 
 
+def test_structure_borne_noise_takes_the_paths_shape_and_its_share_of_the_power():
+    """With a share f through one path mode (f_n, zeta), the noise PSD is (1 - f) + f c |H|^2 (unit-power
+    white noise through the path, c = 1 / mean |H|^2): near the mode against far below it; the SNR still holds."""
+    rng = np.random.default_rng(7)
+    s = 0.5 * np.sin(2 * np.pi * 1234 * np.arange(2**18) / FS)
+    f_n, zeta = 6000.0, 0.05
+
+    def path(u):
+        return sensor.transmission_path(u, FS, [(f_n, zeta, 1.0)])
+
+    gain = lambda f: 1.0 / ((1 - (f / f_n) ** 2) ** 2 + (2 * zeta * f / f_n) ** 2)  # noqa: E731
+    freqs = np.fft.rfftfreq(2**18, 1 / FS)
+    c = 1.0 / np.mean(gain(freqs))  # white noise through the path, rescaled to unit power: PSD c |H|^2
+    for share in (1.0, 0.5):
+        noisy, noise_rms = sensor.add_noise_at_snr(s, 10.0, 0.0, rng, structural_fraction=share, structure=path)
+        noise = noisy - s
+        assert 10 * np.log10(np.mean(s**2) / np.mean(noise**2)) == pytest.approx(10.0, abs=1e-6)
+        f, p = signal.welch(noise, FS, nperseg=4096)
+        near, below = abs(f - f_n) < 150, (f > 300) & (f < 1000)
+        model = 1 - share + share * c * gain(f)
+        ratio = np.mean(p[near]) / np.mean(p[below])
+        assert 10 * np.log10(ratio) == pytest.approx(10 * np.log10(np.mean(model[near]) / np.mean(model[below])),
+                                                     abs=0.5)
+    with pytest.raises(ValueError, match="structural_fraction=0.5 needs structure"):
+        sensor.add_noise_at_snr(s, 10.0, 0.0, rng, structural_fraction=0.5)
+
+
 def _loglog_slope(x, f_lo=100.0, f_hi=10000.0):
     f, p = signal.welch(x, FS, nperseg=8192)
     m = (f >= f_lo) & (f <= f_hi)

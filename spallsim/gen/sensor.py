@@ -328,7 +328,8 @@ def impulsive_noise(n: int, fs_hz: float, rate_hz: float, amplitude: float, rng:
 
 
 def add_noise_at_snr(signal, snr_db: float, pink_fraction: float, rng: np.random.Generator,
-                     reference_rms=None) -> tuple[np.ndarray, float]:
+                     reference_rms=None, structural_fraction: float = 0.0,
+                     structure=None) -> tuple[np.ndarray, float]:
     """Add white + pink broadband noise at a signal-to-noise ratio with an absolute floor.
 
     Parameters
@@ -343,6 +344,12 @@ def add_noise_at_snr(signal, snr_db: float, pink_fraction: float, rng: np.random
         Source of randomness.
     reference_rms : float, optional
         Floor on the signal's RMS used for P_s (same unit as ``signal``); None or 0 means no floor.
+    structural_fraction : float
+        Share of the noise power that reaches the sensor through the structure, in [0, 1]: independent white +
+        pink noise (the same pink share) through ``structure`` (the path and the accelerometer), the two parts
+        mixed at unit RMS as sqrt(f) and sqrt(1 - f) before the whole is scaled to P_n.
+    structure : callable, optional
+        The structure's filter, array -> array of the same length; needed when ``structural_fraction`` > 0.
 
     Returns
     -------
@@ -360,6 +367,10 @@ def add_noise_at_snr(signal, snr_db: float, pink_fraction: float, rng: np.random
     The noise is sqrt(1 - p) w + sqrt(p) q, with w white and q pink (each zero mean, unit RMS, q made
     orthogonal to w over the window), scaled so that its mean square over the window is exactly P_n.
     Both w and q are always drawn, so the generator advances the same way for any ``pink_fraction``.
+
+    A machine's background is mostly mechanical (flow, rubbing, other machines): it reaches the sensor through
+    the same housing modes and mounted resonance as the bearing's impacts, and so shares their band, where the
+    envelope is taken (Randall & Antoni 2011, sec. 2). Only the sensor's own noise is white at its output.
     """
     x = _as_signal(signal, "signal")
     snr = check_range("snr_db", snr_db, -100.0, math.inf, low_open=False, high_open=False)
@@ -375,6 +386,14 @@ def add_noise_at_snr(signal, snr_db: float, pink_fraction: float, rng: np.random
     q = q - (float(np.sum(q * w)) / x.size) * w  # not np.dot: BLAS picks a per-CPU kernel and summation order
     q /= _rms(q) or 1.0
     mix = math.sqrt(1.0 - p) * w + math.sqrt(p) * q
+    f = check_range("structural_fraction", structural_fraction, 0.0, 1.0, low_open=False, high_open=False)
+    if f > 0.0:
+        if structure is None:
+            raise ValueError(f"structural_fraction={f:g} needs structure, the path's filter")
+        # a source of its own, drawn after w and q (so that they are as without it), of the same colour
+        w2, q2 = white_noise(x.size, rng), pink_noise(x.size, rng)
+        shaped = structure(math.sqrt(1.0 - p) * w2 + math.sqrt(p) * q2)
+        mix = math.sqrt(1.0 - f) * mix / (_rms(mix) or 1.0) + math.sqrt(f) * shaped / (_rms(shaped) or 1.0)
     noise = noise_rms / (_rms(mix) or 1.0) * mix
     return x + noise, noise_rms
 
@@ -590,8 +609,8 @@ def _param_ranges() -> dict:
     ranges |= {
         "accel_resonance_hz": closed(1000.0, 1e6), "accel_damping": damping, "highpass_hz": closed(0.0, 1000.0),
         "sensitivity_mv_per_g": ParamRange(0.0, 1e5, low_open=True), "snr_db": closed(-40.0, inf),
-        "pink_fraction": closed(0.0, 1.0), "reference_rms_g": level, "impulse_rate_hz": closed(0.0, 1e4),
-        "impulse_amp_g": level, "impulse_decay_s": closed(0.0, 0.1),
+        "pink_fraction": closed(0.0, 1.0), "reference_rms_g": level, "structural_noise_fraction": closed(0.0, 1.0),
+        "impulse_rate_hz": closed(0.0, 1e4), "impulse_amp_g": level, "impulse_decay_s": closed(0.0, 0.1),
     }
     ranges |= {f"shaft_harmonic_{k}x_g": level for k in (1, 2, 3)}
     ranges |= {"gear_teeth": ParamRange(0, 10000, integer=True), "gear_amp_g": level, "gear_sideband_amp_g": level,
@@ -628,6 +647,9 @@ class SensorParams:
     snr_db, pink_fraction, reference_rms_g : float
         Broadband noise (:func:`add_noise_at_snr`, :data:`SNR_DEFINITION`): SNR [dB] (inf: none), pink share of
         its power [-], floor on the signal RMS used for the SNR [g].
+    structural_noise_fraction : float
+        Share of that noise that passes the transmission path and the accelerometer as the bearing's response
+        does (structure-borne machine noise) [-], in [0, 1]; the rest is white at the sensor's output.
     impulse_rate_hz, impulse_amp_g, impulse_decay_s : float
         Impulsive noise (:func:`impulsive_noise`): mean rate [Hz], peak [g], decay time constant [s].
     shaft_harmonic_1x_g, shaft_harmonic_2x_g, shaft_harmonic_3x_g : float
@@ -666,6 +688,7 @@ class SensorParams:
     snr_db: float = 20.0
     pink_fraction: float = 0.5
     reference_rms_g: float = 0.5
+    structural_noise_fraction: float = 0.0
     impulse_rate_hz: float = 0.0
     impulse_amp_g: float = 1.0
     impulse_decay_s: float = 1e-4
@@ -729,7 +752,8 @@ def measure(clean_m_s2, fs_hz: float, shaft_hz: float, params: SensorParams, rng
     Notes
     -----
     transmission_path -> accelerometer -> + interference -> + broadband noise at ``snr_db`` (SNR of the
-    transmitted response alone; :data:`SNR_DEFINITION`) -> + impulsive noise -> + background -> adc.
+    transmitted response alone, :data:`SNR_DEFINITION`; its structural share through the path and the
+    accelerometer too) -> + impulsive noise -> + background -> adc.
     Each random stage draws from its own generator, seeded in a fixed order from ``rng``, so that
     changing one stage's parameters (an impulse rate, say) leaves the other stages' random draws as
     they were; the same ``rng`` state gives the same output.
@@ -742,13 +766,16 @@ def measure(clean_m_s2, fs_hz: float, shaft_hz: float, params: SensorParams, rng
     p = params
     rng_tones, rng_noise, rng_spikes, rng_background = (np.random.default_rng(s)
                                                         for s in rng.integers(0, 2**63, size=4))
-    at_mount = transmission_path(x, fs, p.path_modes())
-    response = accelerometer(at_mount, fs, p.accel_resonance_hz, p.accel_damping, p.highpass_hz,
-                             p.sensitivity_mv_per_g)
+    def structure(u):  # bearing to sensor output
+        return accelerometer(transmission_path(u, fs, p.path_modes()), fs, p.accel_resonance_hz, p.accel_damping,
+                             p.highpass_hz, p.sensitivity_mv_per_g)
+
+    response = structure(x)
     tones = interference(x.size, fs, fr, rng_tones, (p.shaft_harmonic_1x_g, p.shaft_harmonic_2x_g,
                                                      p.shaft_harmonic_3x_g), p.gear_teeth, p.gear_amp_g,
                          p.gear_sideband_amp_g, p.mains_hz, p.mains_amp_g)
-    noisy, noise_rms = add_noise_at_snr(response, p.snr_db, p.pink_fraction, rng_noise, p.reference_rms_g)
+    noisy, noise_rms = add_noise_at_snr(response, p.snr_db, p.pink_fraction, rng_noise, p.reference_rms_g,
+                                        p.structural_noise_fraction, structure)
     spikes = impulsive_noise(x.size, fs, p.impulse_rate_hz, p.impulse_amp_g, rng_spikes, p.impulse_decay_s)
     y = noisy + tones + spikes
     bg_rms = 0.0
