@@ -59,7 +59,7 @@ docs: $(STAMP)
 	mkdir -p docs/_build/gallery
 	$(VENV)/bin/spallsim reproduce paper --out docs/_build/gallery/paper
 	$(VENV)/bin/spallsim reproduce faults --out docs/_build/gallery/faults
-	$(VENV)/bin/sphinx-build -E -b html docs docs/_build/html
+	$(VENV)/bin/sphinx-build -E -W --keep-going -b html docs docs/_build/html
 	@echo "docs: docs/_build/html/index.html"
 
 # numba caches each kernel keyed on its own file only: after editing equations.py, kernels in

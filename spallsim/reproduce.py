@@ -33,7 +33,7 @@ PAPER_BOTTOM_CONTACT_SAMPLES = 10  # Fig. 7(b): bottom contact from 1870 to 1880
 DURATION_S = 0.03  # long enough for one complete pass of the 6.93 mm defect after the window opens
 PLOT_HINT = "pip install spallsim[plot]"
 
-# MODEL.md's ground-truth event names, with the paper's numbered Fig. 7 characteristics.
+# docs/model.md's ground-truth event names ("Ground-truth events"), with the paper's numbered Fig. 7 characteristics.
 EVENTS = {
     "entry": ("entry", "1 rolling element entry", "tab:green"),
     "liftoff": ("lift-off", "2 loses contact; neighbours take the load", "tab:olive"),
@@ -417,7 +417,7 @@ def paper_table(case1: dict, case2: dict, fs_hz: float) -> str:
         "",
         f"Bearing {PAPER_BEARING}, {op.rpm:g} rpm, {op.load_n:g} N, outer-race defect 0.25 mm deep centred in the "
         f"load zone, sensor at {fs_hz / 1e3:g} kHz, dynamics preset `paper`. Event times are the simulation's "
-        "ground truth (MODEL.md names; ball indices from 0), the inner-race impact and exit-edge contacts come "
+        "ground truth (docs/model.md names; ball indices from 0), the inner-race impact and exit-edge contacts come "
         "from the contact-force traces.",
         "",
     ]

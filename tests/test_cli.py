@@ -114,7 +114,7 @@ def test_reproduce_paper(capsys, tmp_path):
     t_i = printed.split("T_i = ")[1].split(" samples")[0]
     table = (out / "paper_table.md").read_text()
     assert f"| {t_i} | 23 |" in table
-    assert 20 <= float(t_i) <= 27  # MODEL.md case 1: about 23 samples at 48 kHz
+    assert 20 <= float(t_i) <= 27  # docs/model.md case 1: about 23 samples at 48 kHz
 
 
 def test_reproduce_faults_shows_each_fault_types_line(capsys, tmp_path):

@@ -1,4 +1,4 @@
-"""The paper's two reference cases (MODEL.md "Reference cases"): events, forces and eq. 17."""
+"""The paper's two reference cases (docs/model.md, "Reference cases and the timing rule"): events, forces and eq. 17."""
 
 import numpy as np
 import pytest
@@ -93,7 +93,7 @@ def test_narrow_defect_holds_the_ball_on_both_corners():
 
 def test_defect_below_the_sag_floor_has_no_impact_delay():
     # sag (l/2)^2 / (2 r_b) = 1.3 um for 0.2 mm, far below the ~13 um Hertz deflection: the ball
-    # rides edge to edge, the "exit impact" comes right after entry (MODEL.md "Numerics")
+    # rides edge to edge, the "exit impact" comes right after entry (docs/model.md, "Short defects: the sag floor")
     r = paper_case(0.2, duration_s=0.02, traces=False)
     p = _first_full_pass(r)
     assert p["t_exit_impact"] - p["t_entry"] < 0.2 * (p["t_exit"] - p["t_entry"])

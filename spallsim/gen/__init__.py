@@ -1,4 +1,4 @@
-"""The bearing model (Moazen-Ahmadi & Howard 2013, as corrected in MODEL.md), its integrator, the sensor
+"""The bearing model (Moazen-Ahmadi & Howard 2013, as corrected in docs/model.md), its integrator, the sensor
 chain and corpus generation."""
 
 from spallsim.gen.bearing import CATALOG, Bearing, FaultFrequencies

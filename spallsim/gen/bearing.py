@@ -52,7 +52,7 @@ class Bearing:
     contact_angle_deg : float
         Nominal contact angle alpha_0 [deg]; 0 for a deep-groove bearing under radial load.
     clearance_um : float
-        Radial clearance c [um] (the diametral clearance is 2c), MODEL.md "Geometry".
+        Radial clearance c [um] (the diametral clearance is 2c), docs/model.md, "Radii and clearance".
     inner_conformity, outer_conformity : float
         Groove conformities f = groove radius / D_b (> 0.5).
     youngs_modulus_pa, poisson_ratio : float
@@ -107,7 +107,7 @@ class Bearing:
         check_choice("bearing", name, CATALOG)
         return cls(**{**CATALOG[name], "name": name, **overrides})
 
-    # --- geometry in SI [m] (MODEL.md "Geometry and kinematics") -------------------------------
+    # --- geometry in SI [m] (docs/model.md, "Frame and coordinates") -------------------------------
     @property
     def r_ball_m(self) -> float:
         """Ball radius r_b [m]."""

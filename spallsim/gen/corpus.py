@@ -538,7 +538,7 @@ units in their names (see `spallsim.gen.sensor.SensorParams`).
 
 ## How the data were generated
 
-Engine: the nonlinear dynamic model of Moazen-Ahmadi & Howard (2013) as corrected in spallsim's MODEL.md (inner
+Engine: the nonlinear dynamic model of Moazen-Ahmadi & Howard (2013) as corrected in spallsim's docs/model.md (inner
 race, resonator and every ball as degrees of freedom, Hertz contacts, the ball's finite size against the defect's
 sharp edges), started in static equilibrium, anti-aliased to fs_hz. Defects in the outer race, the inner race (turning
 with the shaft) or on a ball (turning with its spin, carried by the cage), with rectangular, sloped or rounded depth

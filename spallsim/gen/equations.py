@@ -1,4 +1,4 @@
-"""Equations of motion of the bearing model (MODEL.md, corrected paper eqs. 1, 4-10, 16), with defects
+"""Equations of motion of the bearing model (docs/model.md; the paper's eqs. 1, 4-10, 16, corrected), with defects
 of any profile on the outer race, the inner race and the balls.
 
 Everything here works on a *group* of independent bearings ("lanes") at once: arrays are laid out
@@ -356,7 +356,7 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
 
 @nb.njit(**JIT)
 def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
-    """Time derivative dY of the state Y of a group of bearings (MODEL.md, corrected eqs.).
+    """Time derivative dY of the state Y of a group of bearings (docs/model.md, "Equations of motion").
 
     Parameters
     ----------

@@ -240,7 +240,7 @@ def _crossing(t_old, h, v0, v1):
 
 @nb.njit(inline="always")  # inlined: a call would copy every array argument's struct
 def _track_events(l, t_old, h, slot, diag, prev, open_rec, ev, n_ev):
-    """Update the pass records of lane l after an accepted step (MODEL.md "Numerics").
+    """Update the pass records of lane l after an accepted step (docs/model.md, "Ground-truth events").
 
     A pass of ball j over entry e opens when the contact direction enters the span; bottom and exit
     impact are the first contacts with a bottom or exit-side feature, lift-off the first moment the

@@ -300,7 +300,7 @@ class Operating:
 
 @dataclass(frozen=True)
 class Dynamics:
-    """Lumped dynamic parameters the paper does not print (MODEL.md "Reference cases").
+    """Lumped dynamic parameters the paper does not print (docs/model.md, "Parameters").
 
     Parameters
     ----------
@@ -308,7 +308,7 @@ class Dynamics:
         Inner race and the shaft mass it carries, m_in [kg].
     shaft_stiffness_n_m, shaft_damping_ns_m : float
         The shaft's support of the inner race besides this bearing, k_s [N/m] and c_s [N s/m].
-        It takes part of the load: the balls carry W + m_in g minus k_s |y_in|. c_s is Sawalhi &
+        It takes part of the load: the balls carry W + m_in g minus ``k_s |y_in|``. c_s is Sawalhi &
         Randall's (2008); k_s is a tenth of their 7.42e7 N/m, so that the balls carry ~90 % of the
         load. With their value the shaft takes over half of 1 kN, the inner race barely follows a
         ball into the defect, and the exit impact of the paper's case 1 moves to 0.57 of the span

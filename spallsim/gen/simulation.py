@@ -214,7 +214,7 @@ class SimulationResult:
         Sample times [s], ``n / fs_hz``.
     acceleration : ndarray
         The resonator's acceleration y_r'' [m/s^2], anti-aliased and sampled at ``fs_hz``
-        (MODEL.md: the default sensor signal).
+        (docs/model.md, "Inner race and resonator": the default sensor signal).
     inner_race_acceleration_x, inner_race_acceleration_y : ndarray
         x_in'', y_in'' [m/s^2] at ``fs_hz``; anti-aliased on first access (most uses never read
         them, and their filtering was a fifth of a batch's time).

@@ -671,9 +671,9 @@ class CNNRegressor(RegressorMixin, _CNNBase):
     ball's entry into the defect to its exit impact (~0.06-4 ms for 0.2-7 mm at 1800-900 rpm), which modulates
     the envelope spectrum at 1 / T_i, 15-500 shaft orders, mostly beyond the envelope grid; the raw window shows
     the pulse pair itself. On 600 windows of ``size_regression`` (1 s at 48 kHz, lengths held out by band),
-    raw_stride=8: median |log(predicted / true)| on the 2.1-3.0 mm test band 0.09 (raw) vs 0.72 (envelope). On
+    raw_stride=8: median ``|log(predicted / true)|`` on the 2.1-3.0 mm test band 0.09 (raw) vs 0.72 (envelope). On
     its 2000 windows with the defaults (one thread of a shared 2-core machine): 40 epochs in 4 min; MAE 0.044 mm
-    on the validation band (0.7-1 mm), 0.35 mm on the test band (median |log ratio| 0.14), coverage of the 90 %
+    on the validation band (0.7-1 mm), 0.35 mm on the test band (median ``|log ratio|`` 0.14), coverage of the 90 %
     interval 0.91 and 0.97. raw_stride=8 costs ~3x the compute a batch (22 min, two threads, heavier load) and gave
     0.048 mm and 0.12 mm (0.04): more accurate on the unseen band, in this one trial.
     ``patience`` is 15, not 10: that corpus' validation split is a band of lengths (0.7-1 mm) next to the

@@ -95,7 +95,7 @@ def fast_kurtogram(x, fs_hz: float, n_levels: int = 6) -> Kurtogram:
     Level k splits [0, fs/2] into 2^k bands of width fs / 2^(k+1); the intermediate levels k + log2(3) - 1
     split it into 3 * 2^(k-1) bands, as in Antoni's 1/3-binary tree. The filter bank is ideal (brick-wall)
     and applied in the frequency domain: with X the rFFT of x, the complex envelope of band [f_a, f_b) is
-    c = IFFT(X[f_a <= f < f_b]), already demodulated and decimated, and its spectral kurtosis is
+    c = IFFT(X[f_a <= f < f_b]), already demodulated and decimated, and its spectral kurtosis is ::
 
         K = <|c|^4> / <|c|^2>^2 - 2,
 
@@ -157,7 +157,7 @@ def squared_envelope_spectrum(x, fs_hz: float, band_hz=None, n_levels: int = 6):
     Notes
     -----
     With a(t) the analytic signal of the ideally band-passed x (its positive-frequency bins in the band,
-    doubled), the squared envelope is e(t) = |a(t)|^2 and
+    doubled), the squared envelope is e(t) = ``|a(t)|^2`` and ::
 
         SES(f) = 2 |FFT(e - <e>)|(f) / n,
 

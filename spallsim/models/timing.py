@@ -2,7 +2,8 @@
 correction.
 
 Sawalhi & Randall's rule (paper eq. 17) assumes that the exit impact comes when the ball centre is half-way
-through the defect. The engine shows where that holds and where it does not (MODEL.md "Numerics"):
+through the defect. The engine shows where that holds and where it does not (docs/model.md,
+"Short defects: the sag floor"):
 
 - below the *floor* the ball touches the exit corner the moment it enters: no impact delay at all;
 - above it the ball rolls over the entry corner, still loaded, and meets the exit corner before half-way;
@@ -75,7 +76,7 @@ def contact_speed_m_s(rpm, pitch_diameter_mm, ball_diameter_mm):
     Returns
     -------
     float or ndarray
-        v [m/s] (MODEL.md "The timing rule"): the cage speed times r_o, zero contact angle.
+        v [m/s] (docs/model.md, "The timing rule (eq. 17)"): the cage speed times r_o, zero contact angle.
     """
     dp, db = pitch_diameter_mm, ball_diameter_mm
     return np.asarray(rpm, dtype=float) / 60.0 * math.pi * (dp * dp - db * db) / (2.0 * dp) * 1e-3
@@ -104,8 +105,8 @@ def eq17_length_mm(t_i_samples, rpm, pitch_diameter_mm, ball_diameter_mm, fs_hz)
     Notes
     -----
     l = T_i pi f_r (D_p^2 - D_b^2) / (D_p f_s). The contact point moves over the outer race at
-    v = pi f_r (D_p^2 - D_b^2) / (2 D_p) (MODEL.md), so l = 2 v T: the rule assumes the impact
-    comes when the ball centre is half-way through the defect.
+    v = pi f_r (D_p^2 - D_b^2) / (2 D_p) (docs/model.md, "The timing rule (eq. 17)"), so l = 2 v T: the rule
+    assumes the impact comes when the ball centre is half-way through the defect.
     """
     fr = check_positive("rpm", rpm) / 60.0
     dp = check_positive("pitch_diameter_mm", pitch_diameter_mm)
@@ -194,7 +195,7 @@ def static_deflections_m(bearing, load_n, dynamics=None) -> tuple[float, float]:
     Notes
     -----
     The inner race sinks by y with sum_j K (y cos psi_j)_+^1.5 cos psi_j + k_s y = W + m_in g, K the series
-    constant (K_in^-2/3 + K_out^-2/3)^-3/2 (MODEL.md "Hertz constants"), a ball at psi = 0; the ball's
+    constant (K_in^-2/3 + K_out^-2/3)^-3/2 (docs/model.md, "Hertz constants"), a ball at psi = 0; the ball's
     load Q = K y^1.5 gives delta_out = (Q / K_out)^(2/3). Clearance and centrifugal force (< 1 N) are left out.
     """
     dyn = dynamics or Dynamics()
@@ -229,7 +230,7 @@ def ball_path(bearing, rpm, load_n, dynamics=None) -> BallPath:
     over the entry corner: its inner and corner contacts share the approach delta_total - x^2/q in the fixed
     ratio of their deflections, so its centre sinks as z = delta_out + beta x^2 / q, until both contacts are
     free at x_lo = sqrt(q delta_total) (lift-off). From there it flies: rho'' = rho omega_c^2 + g (centrifugal
-    force and gravity at the bottom of the load zone, MODEL.md's ball equation with no contact), i.e. a
+    force and gravity at the bottom of the load zone, docs/model.md's ball equation with no contact), i.e. a
     parabola in x of curvature (rho_0 omega_c^2 + g) / (r_o omega_c)^2, flatter than the corner's arc.
     """
     dyn = dynamics or Dynamics()
@@ -249,7 +250,7 @@ def floor_length_mm(bearing, load_n, dynamics=None) -> float:
     Notes
     -----
     At entry the ball centre, above the entry corner, is sunk by delta_out; it reaches the exit corner at
-    arc distance L when delta_out >= L^2 / q, so L_floor = sqrt(2 r_b delta_out r_o / rho_0). (MODEL.md
+    arc distance L when delta_out >= L^2 / q, so L_floor = sqrt(2 r_b delta_out r_o / rho_0). (docs/model.md
     phrases it as the sag (L/2)^2 / (2 r_b) over the defect against the Hertz deflection; the engine
     follows this sharper criterion, see :func:`liftoff_length_mm` for the sag one.)
     """
@@ -263,7 +264,7 @@ def liftoff_length_mm(bearing, load_n, dynamics=None) -> float:
     -----
     Rolling over the entry corner the ball meets the exit corner at x with x^2 beta + q delta_out =
     (L - x)^2; it lifts off first when x_lo = sqrt(q delta_total) comes before that, i.e. for
-    L > 2 x_lo = 2 sqrt(2 r_b delta_total r_o / rho_0): MODEL.md's sag criterion, the sag
+    L > 2 x_lo = 2 sqrt(2 r_b delta_total r_o / rho_0): docs/model.md's sag criterion, the sag
     (L/2)^2 / (2 r_b) at mid-defect against the total approach.
     """
     return 2e3 * math.sqrt(_corner_m(bearing) * static_deflections_m(bearing, load_n, dynamics)[1])
@@ -677,7 +678,7 @@ def _entry_onset(avg: np.ndarray, lf: np.ndarray, quiet: int) -> tuple[float, in
     """Entry onset in the averaged pass and the start of its quiet lead-in [index].
 
     The first swing of the low-frequency response grows as (t - t0)^2 from the entry (the ball load
-    falls as x^2 over the corner, MODEL.md "Contacts"); two crossings at levels 1:4 of that swing's
+    falls as x^2 over the corner, docs/model.md, "Outer-race defects"); two crossings at levels 1:4 of that swing's
     extremum, t_1 and t_2, give t0 = 2 t_1 - t_2 instead of a threshold's lag.
     """
     env = np.abs(lf)

@@ -344,7 +344,7 @@ def _report(errors: pd.DataFrame, bnd: pd.DataFrame, paper_break: float, columns
         "## Regime boundaries [mm]: engine (bisection) and geometric estimates", "",
         "floor: first exit contact after the entry; lift-off: the ball loses both contacts; break: first bottom "
         "strike. Geometric: floor sqrt(2 r_b delta_out r_o / rho_0); lift-off 2 sqrt(2 r_b delta r_o / rho_0) "
-        "(MODEL.md's sag criterion); break: arc over the entry corner, then free flight to the depth "
+        "(docs/model.md's sag criterion); break: arc over the entry corner, then free flight to the depth "
         "(`break_length_mm`); static: a ball on both corners touches the bottom.", "",
         markdown_table(bnd), "",
         f"Break length at the paper's {PAPER_RPM:g} rpm, {PAPER_LOAD_N:g} N, {DEPTH_MM:g} mm (engine): "
