@@ -37,7 +37,7 @@ def _events_t_i(lengths, rpm, load_n, depth_mm=0.25):
 
 def test_paper_case1_detected_on_the_signal_matches_the_events():
     X = rows((1.1,), 1200.0, 1000.0, snr_db=40.0)
-    p = timing_rule.TimingRuleEstimator().detect(X)[0]
+    p = timing_rule.TimingRuleEstimator().fit(X).detect(X)[0]
     ev = _passes(X.iloc[0])
     t_i_events = float((ev["t_exit_impact"] - ev["t_entry"]).mean())
     # paper: 23 samples. The burst a sensor sees peaks a few samples after the first exit-edge contact (the
@@ -47,13 +47,14 @@ def test_paper_case1_detected_on_the_signal_matches_the_events():
     nearest = np.array([np.min(np.abs(ev["t_entry"].to_numpy() - t)) for t in p.t_entry_s])
     assert p.n_passes >= 20 and np.all(nearest * FS <= 3.0), nearest * FS
     assert np.all(np.abs(p.t_exit_impact_s - p.t_entry_s - p.t_i_s) < 1e-12)
-    assert timing_rule.TimingRuleEstimator(correction="engine").predict(X)[0] == pytest.approx(1.1, abs=0.1)
-    assert timing_rule.TimingRuleEstimator().predict(X)[0] > 1.2  # eq. 17 takes the late burst for half-way
+    assert timing_rule.TimingRuleEstimator(correction="engine").fit(X).predict(X)[0] == pytest.approx(1.1, abs=0.1)
+    assert timing_rule.TimingRuleEstimator().fit(X).predict(X)[0] > 1.2  # eq. 17 takes the late burst for half-way
 
 
 def test_the_pass_rate_is_measured_with_the_cage_slip():
     row = rows((2.0,), 1200.0, 1000.0, slip=0.015).iloc[0]
-    p = timing_rule.TimingRuleEstimator().detect(pd.DataFrame([row]))[0]
+    X = pd.DataFrame([row])
+    p = timing_rule.TimingRuleEstimator().fit(X).detect(X)[0]
     assert p.pass_rate_hz == pytest.approx(row["bpfo_hz"] * (1 - 0.015), rel=1e-3)
     assert p.pass_rate_hz < 0.99 * row["bpfo_hz"]  # the kinematic BPFO is only the prior
 
@@ -73,8 +74,8 @@ def test_corrected_estimator_within_5_percent_on_the_signal_where_the_impact_sta
     X = rows((1.9, 3.0), 1500.0, 1400.0, snr_db=25.0)
     est = timing_rule.TimingRuleEstimator(correction="engine")
     assert clone(est).fit(X) is not None
-    np.testing.assert_allclose(est.predict(X), X["defect_length_mm"], rtol=0.05)
-    raw = timing_rule.TimingRuleEstimator().predict(X)
+    np.testing.assert_allclose(est.fit(X).predict(X), X["defect_length_mm"], rtol=0.05)
+    raw = timing_rule.TimingRuleEstimator().fit(X).predict(X)
     assert np.all(raw > 1.15 * X["defect_length_mm"])  # eq. 17 on the same T_i: the impact is past half-way
 
 
@@ -133,7 +134,7 @@ def test_healthy_rows_give_nan():
     healthy = rows((1.5,), 1200.0, 1000.0).copy()
     healthy.loc[:, "signal"] = pd.Series([signal], index=healthy.index)
     for correction in timing_rule.CORRECTIONS:
-        assert np.isnan(timing_rule.TimingRuleEstimator(correction=correction).predict(healthy)).all()
+        assert np.isnan(timing_rule.TimingRuleEstimator(correction=correction).fit(healthy).predict(healthy)).all()
 
 
 def test_sklearn_contract_and_one_line_errors():

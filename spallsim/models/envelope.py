@@ -66,7 +66,7 @@ def timing_features(X, impact_snr: float = 2.0) -> np.ndarray:
     """
     from spallsim.models.timing_rule import TimingRuleEstimator
 
-    rule = TimingRuleEstimator(correction="engine", impact_snr=impact_snr, min_coherence=0.0)
+    rule = TimingRuleEstimator(correction="engine", impact_snr=impact_snr, min_coherence=0.0).fit(X)
     timing = rule.transform(X)
     length = rule.lengths(X, timing)
     kinematic = np.array([_row_orders(r)["bpfo"] * r.rpm / 60.0 for r in X.itertuples(index=False)])
@@ -328,6 +328,7 @@ class EnvelopeLineRule(ClassifierMixin, BaseEstimator):
 
     def predict(self, X) -> np.ndarray:
         """The part whose line stands highest, ``healthy`` where none reaches ``threshold_db``."""
+        check_is_fitted(self, "classes_")
         return self.classes_[np.argmax(self.decision_function(X), axis=1)]
 
 

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pandas as pd
 from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.utils.validation import check_is_fitted
 
 from spallsim._validate import check_choice, check_positive, check_range
 from spallsim.models.domain import ROW_COLUMNS, check_rows, row_bearing
@@ -25,11 +26,12 @@ class TimingRuleEstimator(RegressorMixin, BaseEstimator):
     """Defect length from the signal by the timing rule: eq. 17 (``correction="none"``) or its engine correction.
 
     A scikit-learn regressor on corpus rows (a DataFrame in the shard schema, :data:`REQUIRED_COLUMNS`): it
-    learns nothing, ``fit`` only checks its parameters. Per row, :func:`detect_pass_timing` finds the passes
-    (the row's kinematic BPFO is only the prior: the pass rate is measured, slip included), averages them and
-    times the entry and the exit impact; the length is eq. 17 on that T_i at the measured speed, or
-    :func:`corrected_length_mm` on the signal basis. NaN where no impact stands out of the noise (healthy
-    rows, and defects whose impact the sensor chain buries).
+    learns nothing, ``fit`` checks its parameters (and the columns of X, if given); :meth:`predict`,
+    :meth:`transform`, :meth:`detect` and :meth:`lengths` raise ``NotFittedError`` before it. Per row,
+    :func:`detect_pass_timing` finds the passes (the row's kinematic BPFO is only the prior: the pass rate is
+    measured, slip included), averages them and times the entry and the exit impact; the length is eq. 17 on
+    that T_i at the measured speed, or :func:`corrected_length_mm` on the signal basis. NaN where no impact
+    stands out of the noise (healthy rows, and defects whose impact the sensor chain buries).
 
     Parameters
     ----------
@@ -84,12 +86,12 @@ class TimingRuleEstimator(RegressorMixin, BaseEstimator):
 
     def detect(self, X) -> list[PassTiming]:
         """:func:`detect_pass_timing` of every row (times [s] from the window's start)."""
-        check_rows(X, REQUIRED_COLUMNS, "TimingRuleEstimator")
+        self._check(X)
         return [self._detect(r) for r in X.itertuples(index=False)]
 
-    def transform(self, X):
+    def transform(self, X) -> pd.DataFrame:
         """Per row: ``pass_rate_hz``, ``n_passes``, ``t_i_s``, ``impact_snr``, ``coherence``, ``rpm_effective``."""
-        check_rows(X, REQUIRED_COLUMNS, "TimingRuleEstimator")
+        self._check(X)
         rows = []
         for r in X.itertuples(index=False):
             p = self._detect(r)
@@ -102,14 +104,19 @@ class TimingRuleEstimator(RegressorMixin, BaseEstimator):
         """Defect length per row [mm]; NaN where no impact was detected."""
         return self.lengths(X, self.transform(X))
 
-    def lengths(self, X, timing) -> np.ndarray:
+    def lengths(self, X, timing: pd.DataFrame) -> np.ndarray:
         """Defect length per row [mm] from its :meth:`transform` output (the detection is the costly part)."""
-        self.fit()
+        self._check(X)
         out = np.full(len(X), np.nan)
         for i, (r, t) in enumerate(zip(X.itertuples(index=False), timing.itertuples(index=False), strict=True)):
             if np.isfinite(t.t_i_s):
                 out[i] = self._length(r, t.t_i_s, t.rpm_effective)
         return out
+
+    def _check(self, X) -> None:
+        check_is_fitted(self, "is_fitted_")
+        check_choice("correction", self.correction, CORRECTIONS)  # set_params after fit is not checked by fit
+        check_rows(X, REQUIRED_COLUMNS, "TimingRuleEstimator")
 
     def _detect(self, r) -> PassTiming:
         bpfo = row_bearing(r).fault_frequencies(float(r.rpm)).bpfo_hz

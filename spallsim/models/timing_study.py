@@ -209,7 +209,7 @@ def estimates(rows: pd.DataFrame, models=()) -> pd.DataFrame:
     b = Bearing(n_balls=int(first["n_balls"]), ball_diameter_mm=float(first["ball_diameter_mm"]),
                 pitch_diameter_mm=float(first["pitch_diameter_mm"]),
                 contact_angle_deg=float(first["contact_angle_deg"]))
-    rule = timing_rule.TimingRuleEstimator()
+    rule = timing_rule.TimingRuleEstimator().fit(rows)
     detected = rule.transform(rows)
     t_ev = np.array([event_t_i_s(r) for _, r in rows.iterrows()])
     # the engine's speed is the nominal one; slip only lowers the cage speed: (1 - slip) in both times
