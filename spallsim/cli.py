@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pyarrow as pa
 
-from spallsim import __version__, reproduce
+from spallsim import __version__, plotting, reproduce
 from spallsim._validate import check_choice, check_output_folder
 from spallsim.bench import cli as bench_cli
 from spallsim.datasets import write_table_atomic
@@ -190,7 +190,7 @@ def _simulate(args) -> None:
     _check_output_file("out", args.out, ".parquet")
     if args.plot is not None:
         _check_output_file("plot", args.plot, ".png")
-        reproduce.check_plotting()
+        plotting.check_plotting()
     case = _case_from_args(args)
     (result,) = simulate_batch([case], args.duration_s, args.fs_hz)
     write_table_atomic(result_table(result, args.duration_s), args.out)
@@ -227,7 +227,7 @@ def _inspect(args) -> None:
     from spallsim.datasets import inspect
 
     print(inspect.label_summary(args.corpus).to_string())
-    reproduce.check_plotting()
+    plotting.check_plotting()
     for path in inspect.plot_classes(args.corpus, args.plots or args.corpus / "plots"):
         print(f"wrote {path}")
 
@@ -335,7 +335,7 @@ def main(argv=None) -> int:
         args = _build_parser().parse_args(argv)
         {"simulate": _simulate, "generate": _generate, "inspect": _inspect, "train": _train, "evaluate": _evaluate,
          "bench": _bench, "reproduce": _reproduce, "verify": _verify, "realism": _realism}[args.command](args)
-    except (ValueError, FloatingPointError, reproduce.PlotExtraMissing) as exc:
+    except (ValueError, FloatingPointError, plotting.PlotExtraMissing) as exc:
         for line in str(exc).splitlines() or [""]:  # a spec reports each bad field on its own line
             print(f"spallsim: error: {line}", file=sys.stderr)
         return 2

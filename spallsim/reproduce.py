@@ -4,22 +4,29 @@ each fault type's signature.
 :func:`reproduce_paper` simulates the paper's two defects, zooms on the first complete ball pass of
 each, draws the figures and writes a Markdown table of the key numbers. :func:`reproduce_faults`
 draws one figure per fault type (waveform, squared envelope spectrum with the fault orders). The figure code needs
-matplotlib (the optional ``plot`` extra); it is imported inside the functions and always drawn on the
-Agg canvas, so nothing here touches pyplot's global state or needs a display.
+matplotlib (the optional ``plot`` extra) through :mod:`spallsim.plotting`: imported when a figure is made and
+always drawn on the Agg canvas, so nothing here touches pyplot's global state or needs a display.
 """
 
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from spallsim.datasets import atomic_output, markdown_table, write_text_atomic
+from spallsim.datasets import markdown_table, write_text_atomic
 from spallsim.gen import BallDefect, Bearing, Case, InnerRaceDefect, Operating, OuterRaceDefect, simulate_batch
 from spallsim.models import eq17_length_mm
 from spallsim.models.spectra import line_to_background_db, squared_envelope_spectrum
+from spallsim.plotting import (  # noqa: F401  (the first two kept importable from here)
+    PLOT_HINT,
+    PlotExtraMissing,
+    check_out_dir,
+    check_plotting,
+    new_figure,
+    save_figure,
+)
 
 PAPER_BEARING = "6205"
 PAPER_OPERATING = Operating(rpm=1200.0, load_n=1000.0)
@@ -31,7 +38,6 @@ PAPER_DEFECTS = {"case1": OuterRaceDefect(1.1, 0.25), "case2": OuterRaceDefect(6
 PAPER_T_I_SAMPLES, PAPER_LENGTH_MM = 23, 1.11  # printed for Fig. 5
 PAPER_BOTTOM_CONTACT_SAMPLES = 10  # Fig. 7(b): bottom contact from 1870 to 1880 samples
 DURATION_S = 0.03  # long enough for one complete pass of the 6.93 mm defect after the window opens
-PLOT_HINT = "pip install spallsim[plot]"
 
 # docs/model.md's ground-truth event names ("Ground-truth events"), with the paper's numbered Fig. 7 characteristics.
 EVENTS = {
@@ -44,57 +50,6 @@ EVENTS = {
 }
 FORCES = {"q_inner": "inner race", "q_surface": "outer surface / bottom", "q_entry_edge": "entry edge",
           "q_exit_edge": "exit edge"}
-
-
-class PlotExtraMissing(ImportError):
-    """matplotlib, the optional ``plot`` extra, is not installed."""
-
-
-def check_plotting() -> None:
-    """Raise :class:`PlotExtraMissing` (one line, with the install hint) unless matplotlib imports."""
-    _agg()
-
-
-def _agg():
-    try:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-    except ImportError:
-        raise PlotExtraMissing(f"matplotlib is not installed; {PLOT_HINT}") from None
-    return Figure, FigureCanvasAgg
-
-
-def new_figure(**kwargs):
-    """A matplotlib Figure on its own Agg canvas."""
-    figure_cls, canvas_cls = _agg()
-    fig = figure_cls(layout="constrained", **kwargs)
-    canvas_cls(fig)
-    return fig
-
-
-def save_figure(fig, path) -> None:
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=130)
-
-
-def check_out_dir(out_dir) -> Path:
-    """Refuse an output folder that cannot be created or used, before any work starts.
-
-    Parameters
-    ----------
-    out_dir : str or os.PathLike
-        An existing folder, or a new one whose parent exists.
-
-    Returns
-    -------
-    pathlib.Path
-    """
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"out={str(out)!r} exists and is not a folder")
-    if not out.exists() and not out.parent.is_dir():
-        raise ValueError(f"out={str(out)!r}: its parent folder {str(out.parent)!r} does not exist")
-    return out
 
 
 # --- analysis of one ball pass -------------------------------------------------------------------

@@ -26,7 +26,7 @@ def label_summary(corpus_dir) -> pd.DataFrame:
 
 def plot_classes(corpus_dir, out_dir) -> list[Path]:
     """One PNG per fault class: a window with its true events, and its squared envelope spectrum."""
-    from spallsim.reproduce import new_figure, save_figure  # matplotlib, the optional plot extra
+    from spallsim.plotting import new_figure, save_figure  # matplotlib, the optional plot extra
 
     X, labels = load_arrays(corpus_dir, columns=["fault", "fs_hz", "events", "bpfo_hz", "bpfi_hz", "bsf_hz",
                                                   "shaft_hz", "sample_id", "rpm"])

@@ -13,6 +13,7 @@ import pandas as pd
 import scipy.signal
 import scipy.stats
 
+from spallsim import plotting
 from spallsim.datasets import load, markdown_table, read_cwru, write_text_atomic
 from spallsim.datasets.cwru import parse_name
 from spallsim.models import metrics, persist
@@ -28,12 +29,10 @@ FAULT_TYPES = tuple(CWRU_RECORDS)
 
 
 def plot_functions():
-    """matplotlib's ``(new_figure, save_figure)`` of :mod:`spallsim.reproduce`, once the ``plot`` extra is checked
-    (:class:`~spallsim.reproduce.PlotExtraMissing`, one line, otherwise)."""
-    from spallsim import reproduce
-
-    reproduce.check_plotting()
-    return reproduce.new_figure, reproduce.save_figure
+    """matplotlib's ``(new_figure, save_figure)`` of :mod:`spallsim.plotting`, once the ``plot`` extra is checked
+    (:class:`~spallsim.plotting.PlotExtraMissing`, one line, otherwise)."""
+    plotting.check_plotting()
+    return plotting.new_figure, plotting.save_figure
 
 
 def _prepare_out(out_dir) -> Path:
