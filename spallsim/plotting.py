@@ -1,5 +1,6 @@
-"""Figure helpers for every module that draws: matplotlib (the optional ``plot`` extra) imported only when a
-figure is made, each figure on its own Agg canvas (no pyplot state, no display), saved atomically.
+"""Figure helpers for every module that draws, and the one module that imports matplotlib (the optional ``plot``
+extra): imported only when a figure is made, each figure on its own Agg canvas (no pyplot state, no display),
+saved atomically.
 
 Layer: above :mod:`spallsim.datasets` (whose atomic writer saves the PNGs), below :mod:`spallsim.models` (whose
 evaluation, realism and timing-study reports draw): README, "Layout".
@@ -38,6 +39,14 @@ def new_figure(**kwargs):
     fig = figure_cls(layout="constrained", **kwargs)
     canvas_cls(fig)
     return fig
+
+
+def null_formatter():
+    """matplotlib's ``NullFormatter``: no labels on the ticks it formats (an axis whose labelled ticks are set)."""
+    _agg()
+    from matplotlib.ticker import NullFormatter
+
+    return NullFormatter()
 
 
 def save_figure(fig, path) -> None:

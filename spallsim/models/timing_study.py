@@ -249,12 +249,12 @@ def error_table(est: pd.DataFrame, columns) -> pd.DataFrame:
 # --------------------------------------------------------------------------------------------------------------
 
 def _length_axis(ax) -> None:
-    from matplotlib.ticker import NullFormatter
+    from spallsim.plotting import null_formatter
 
     ax.set_xscale("log")
     ticks = [0.2, 0.5, 1.0, 2.0, 5.0]
     ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
-    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.xaxis.set_minor_formatter(null_formatter())
     ax.set_xlabel("true length [mm]")
 
 
@@ -267,7 +267,7 @@ def _mark_boundaries(ax, bnd: pd.Series) -> None:
 
 def plot_estimates(est: pd.DataFrame, bnd: pd.DataFrame, columns, path) -> None:
     """Estimate over true length against the true length, one panel per (load, speed)."""
-    from spallsim.reproduce import new_figure, save_figure
+    from spallsim.plotting import new_figure, save_figure
 
     loads, rpms = sorted(est["load_n"].unique()), sorted(est["rpm"].unique())
     fig = new_figure(figsize=(5.2 * len(rpms), 3.8 * len(loads)))
@@ -294,7 +294,7 @@ def plot_estimates(est: pd.DataFrame, bnd: pd.DataFrame, columns, path) -> None:
 
 def plot_impact_fraction(est: pd.DataFrame, bnd: pd.DataFrame, path, bearing) -> None:
     """The exit impact's position x_i / L in the engine (events), the path model and the table, per speed."""
-    from spallsim.reproduce import new_figure, save_figure
+    from spallsim.plotting import new_figure, save_figure
 
     loads, rpms = sorted(est["load_n"].unique()), sorted(est["rpm"].unique())
     fig = new_figure(figsize=(5.2 * len(rpms), 3.8 * len(loads)))
@@ -373,7 +373,7 @@ def run_timing_study(out_dir, models=(), progress=True) -> list[str]:
         raw rule, both on the signal (windows with an estimate), y the engine's break length at the paper's
         operating point.
     """
-    from spallsim.reproduce import check_out_dir, check_plotting
+    from spallsim.plotting import check_out_dir, check_plotting
 
     check_plotting()
     out = check_out_dir(out_dir)
