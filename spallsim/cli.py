@@ -224,7 +224,7 @@ def _read_spec(path: Path) -> str:
 
 
 def _inspect(args) -> None:
-    from spallsim.datasets import inspect
+    from spallsim import inspect
 
     print(inspect.label_summary(args.corpus).to_string())
     plotting.check_plotting()

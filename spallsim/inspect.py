@@ -1,4 +1,7 @@
-"""A first look at a corpus: a label summary and one figure per fault class."""
+"""A first look at a corpus (``spallsim inspect``): a label summary and one figure per fault class.
+
+A command module above :mod:`spallsim.models`, whose squared envelope spectrum the figures show: README, "Layout".
+"""
 
 from __future__ import annotations
 
