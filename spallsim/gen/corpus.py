@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from spallsim import __version__
-from spallsim._threads import pinned_threads
+from spallsim._threads import default_workers, pinned_threads
 from spallsim.datasets.schema import (
     EVENT_TYPE,
     LABEL_COLUMNS,
@@ -561,8 +561,3 @@ Provenance (version, spec, seed) is also stored as JSON in each shard's schema m
 {manifest['spec_toml'].rstrip()}
 ```
 """
-
-
-def default_workers() -> int:
-    """Cores this process may use."""
-    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)

@@ -17,6 +17,7 @@ import re
 
 import numpy as np
 
+from spallsim._threads import default_workers
 from spallsim._validate import check_memory, check_output_folder
 from spallsim.gen import sensor
 from spallsim.gen.simulation import memory_bytes
@@ -101,8 +102,6 @@ def check_background(spec, background_path) -> None:
 
 def _check_shard_memory(spec, workers) -> None:
     """The shards simulated at once (one per worker) must fit in the memory available."""
-    from spallsim.gen.corpus import default_workers  # corpus imports this module
-
     shard = min(spec.shard_size, spec.n_samples)
     at_once = min(workers or default_workers(), math.ceil(spec.n_samples / shard))
     n_balls = max(spec.bearings.bearing(name).n_balls for name in spec.bearings.names)
