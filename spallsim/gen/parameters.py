@@ -2,14 +2,18 @@
 
 The geometry lives in :class:`spallsim.gen.bearing.Bearing`; what the paper does not print (masses,
 the shaft support, the resonator's mass, the impact loss) is one documented preset,
-:class:`Dynamics`, each value overridable by keyword.
+:class:`Dynamics`, each value overridable by keyword. The preset is data: ``parameter_sets/paper.toml``
+beside this module holds each value with its unit and its source (:func:`load_parameter_set`).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib.resources
 import math
+import tomllib
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -298,6 +302,49 @@ class Operating:
         check_range("load_angle_deg", self.load_angle_deg, -180.0, 180.0, low_open=False, high_open=False)
 
 
+#: The keys of each field's table in a parameter set.
+PARAMETER_SET_KEYS = ("value", "unit", "source")
+
+
+def _parameter_sets_dir():
+    return importlib.resources.files("spallsim.gen").joinpath("parameter_sets")
+
+
+def parameter_set_names() -> list[str]:
+    """Names of the parameter sets of :class:`Dynamics` shipped in ``spallsim/gen/parameter_sets/``."""
+    return sorted(p.name[:-5] for p in _parameter_sets_dir().iterdir() if p.name.endswith(".toml"))
+
+
+def load_parameter_set(name: str = "paper") -> dict[str, dict[str, Any]]:
+    """The parameter set ``name`` as read from its file: per :class:`Dynamics` field, its ``value`` (a float, in
+    the unit the field's name ends with), ``unit`` and ``source``; every field present, no other."""
+    check_choice("dynamics preset", name, parameter_set_names())
+    where = f"parameter_sets/{name}.toml"
+    table = tomllib.loads(_parameter_sets_dir().joinpath(f"{name}.toml").read_text(encoding="utf-8"))
+    # the paper set gives Dynamics its defaults, so it is first read before the class exists: its fields are then
+    # checked when PRESETS is built
+    fields = [f.name for f in dataclasses.fields(Dynamics)] if "Dynamics" in globals() else list(table)
+    missing, extra = [k for k in fields if k not in table], [k for k in table if k not in fields]
+    if missing or extra:
+        raise ValueError(f"{where}: fields missing {missing}, unknown {extra}; it must hold exactly {fields}")
+    out = {}
+    for key in fields:
+        entry = table[key]
+        if (not isinstance(entry, dict) or sorted(entry) != sorted(PARAMETER_SET_KEYS)
+                or isinstance(entry["value"], bool) or not isinstance(entry["value"], int | float)
+                or not all(isinstance(entry[k], str) and entry[k].strip() for k in ("unit", "source"))):
+            raise ValueError(f"{where}: [{key}] must hold exactly value (a number), unit and source (text)")
+        out[key] = {"value": float(entry["value"]), "unit": entry["unit"], "source": entry["source"]}
+    return out
+
+
+def _values(name: str) -> dict[str, float]:
+    return {k: v["value"] for k, v in load_parameter_set(name).items()}
+
+
+_PAPER = _values("paper")  # the defaults of Dynamics' fields
+
+
 @dataclass(frozen=True)
 class Dynamics:
     """Lumped dynamic parameters the paper does not print (docs/model.md, "Parameters").
@@ -324,16 +371,21 @@ class Dynamics:
         the span, 100: 0.57).
     gravity_m_s2 : float
         Gravitational acceleration along -y [m/s^2].
+
+    Notes
+    -----
+    The defaults are the ``paper`` parameter set, read from ``spallsim/gen/parameter_sets/paper.toml``, which
+    gives each value's unit and source (:func:`load_parameter_set`); :meth:`preset` names a set.
     """
 
-    inner_race_mass_kg: float = 1.0
-    shaft_stiffness_n_m: float = 7.42e6
-    shaft_damping_ns_m: float = 1376.8
-    resonator_hz: float = 30e3
-    resonator_damping_ratio: float = 0.08
-    resonator_mass_kg: float = 0.05
-    ball_damping_ns_m: float = 10.0
-    gravity_m_s2: float = 9.81
+    inner_race_mass_kg: float = _PAPER["inner_race_mass_kg"]
+    shaft_stiffness_n_m: float = _PAPER["shaft_stiffness_n_m"]
+    shaft_damping_ns_m: float = _PAPER["shaft_damping_ns_m"]
+    resonator_hz: float = _PAPER["resonator_hz"]
+    resonator_damping_ratio: float = _PAPER["resonator_damping_ratio"]
+    resonator_mass_kg: float = _PAPER["resonator_mass_kg"]
+    ball_damping_ns_m: float = _PAPER["ball_damping_ns_m"]
+    gravity_m_s2: float = _PAPER["gravity_m_s2"]
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -345,8 +397,9 @@ class Dynamics:
                 check_positive(f.name, getattr(self, f.name))
 
     @classmethod
-    def preset(cls, name: str = "paper", **overrides) -> Dynamics:
-        """The named preset with any field overridden; unknown field names are refused."""
+    def preset(cls, name: str = "paper", **overrides: float) -> Dynamics:
+        """The named preset (a file of ``parameter_sets/``) with any field overridden; unknown field names are
+        refused."""
         check_choice("dynamics preset", name, PRESETS)
         names = [f.name for f in dataclasses.fields(cls)]
         for key in overrides:
@@ -354,4 +407,5 @@ class Dynamics:
         return dataclasses.replace(PRESETS[name], **overrides)
 
 
-PRESETS = {"paper": Dynamics()}
+#: The parameter sets of ``parameter_sets/``, by name; ``paper`` is ``Dynamics()``.
+PRESETS = {name: Dynamics(**_values(name)) for name in parameter_set_names()}
