@@ -275,7 +275,8 @@ def _provenance(spec: CorpusSpec, with_clean: bool, background_name) -> dict:
 
 def _write_shard(spec_toml: str, relpath: str, rows: pd.DataFrame, out_dir: str, with_clean: bool,
                  background_path) -> tuple[str, int, str]:
-    """Simulate one shard and write it atomically; runs in a worker (any process, any machine)."""
+    """Simulate one shard and write it atomically; runs in a worker: a thread of this process locally, a Dask
+    worker (any process, any machine) otherwise."""
     numba.set_num_threads(1)  # the workers are the parallelism; one engine thread each
     spec = load_spec(spec_toml)
     background = None
