@@ -50,10 +50,11 @@ INPUT_COLUMNS = ("sample_id", "signal", "fs_hz", "duration_s", "rpm", "load_n", 
                  "bsf_hz", "ftf_hz")
 #: The label each task's estimator is fitted on.
 TARGETS = {"detect": "fault", "fault-type": "fault", "size": "defect_length_mm", "events": "events",
-           "sim2real": "fault"}
+           "sim2real": "fault", "sim2real-type": "fault"}
 #: Baselines per task, in leaderboard order.
 BASELINES = {"detect": ("envelope", "cnn"), "fault-type": ("envelope", "cnn", "lines"),
-             "size": ("envelope", "cnn", "timing"), "events": ("timing",), "sim2real": ("envelope", "cnn", "bpfo")}
+             "size": ("envelope", "cnn", "timing"), "events": ("timing",), "sim2real": ("envelope", "cnn", "bpfo"),
+             "sim2real-type": ("envelope", "cnn", "lines")}
 #: Windows per part of the small version that the tests recompute.
 SMALL_N_SAMPLES = {"train": 40, "test": 16}
 #: Where :func:`evaluate` prepares a task when given no folder: ``$SPALLSIM_BENCH_DIR`` or ``~/.cache/spallsim``.
@@ -179,9 +180,9 @@ def predictions_of(estimator, X: pd.DataFrame, task) -> pd.DataFrame:
     """A fitted estimator's predictions of test rows ``X`` as a predictions table of ``task``.
 
     ``detect``: ``predict`` gives ``fault``, ``predict_proba`` (P(not healthy)) or ``decision_function`` the
-    ``score``; ``fault-type``: ``predict`` gives ``fault``; ``size``: ``predict`` the length, ``predict_interval``
-    (if any) ``lower_mm``/``upper_mm``; ``events``: ``predict`` returns a table with ``t_entry``, ``t_exit_impact``;
-    ``sim2real``: the score.
+    ``score``; ``fault-type`` and ``sim2real-type``: ``predict`` gives ``fault``; ``size``: ``predict`` the length,
+    ``predict_interval`` (if any) ``lower_mm``/``upper_mm``; ``events``: ``predict`` returns a table with ``t_entry``,
+    ``t_exit_impact``; ``sim2real``: the score.
     """
     task = load_task(task)
     out = pd.DataFrame({"sample_id": X["sample_id"].to_numpy()})
@@ -194,9 +195,9 @@ def predictions_of(estimator, X: pd.DataFrame, task) -> pd.DataFrame:
             interval = np.asarray(estimator.predict_interval(X), float)
             out["lower_mm"], out["upper_mm"] = interval[:, 0], interval[:, 1]
         return out
-    if task.name in ("detect", "fault-type"):
+    if task.name in ("detect", "fault-type", "sim2real-type"):
         out["fault"] = np.asarray(estimator.predict(X))
-    if task.name == "fault-type":
+    if task.name in ("fault-type", "sim2real-type"):
         return out
     score = _faulty_score(estimator, X)
     if score is not None:

@@ -11,7 +11,8 @@ A predictions file (Parquet or CSV) has one row per test window: ``sample_id`` a
   (scored: MAE, also over the test lengths between the training sizes and beyond them, bias, coverage);
 - ``events``: ``t_entry`` and ``t_exit_impact``, each the list of detected times [s from the window's start]
   (Parquet: list columns; CSV: JSON arrays such as ``[0.0061, 0.0162]``; ``[]`` when none);
-- ``sim2real``: ``score`` (larger = more likely outer race).
+- ``sim2real``: ``score`` (larger = more likely outer race);
+- ``sim2real-type``: ``fault`` of each real window, as for ``fault-type`` (scored the same way, and per record).
 
 Every test window needs a finite prediction; missing, duplicate or unknown ids, and missing, misspelt or unknown
 columns are refused with one line naming them. The ground truth is the frozen manifest's, so scoring needs no
@@ -38,7 +39,7 @@ CLASSES = ("healthy", "outer_race")
 #: The fault classes of the fault-type task (macro-F1 averages over all four).
 FAULT_TYPE_CLASSES = ("healthy", "outer_race", "inner_race", "ball")
 #: The classes a task's ``fault`` predictions may name.
-TASK_CLASSES = {"detect": CLASSES, "fault-type": FAULT_TYPE_CLASSES}
+TASK_CLASSES = {"detect": CLASSES, "fault-type": FAULT_TYPE_CLASSES, "sim2real-type": FAULT_TYPE_CLASSES}
 #: Per task, the metrics of the leaderboard (the headline first) and the metric of its curves.
 LEADERBOARD = {
     "detect": ("macro_f1", "auroc", "accuracy"),
@@ -46,9 +47,10 @@ LEADERBOARD = {
     "size": ("mae_mm", "mae_between_mm", "mae_beyond_mm", "bias_mm", "coverage"),
     "events": ("f1", "precision", "recall", "median_abs_error_ms"),
     "sim2real": ("auroc_mean",),
+    "sim2real-type": ("macro_f1", "accuracy", *(f"f1_{c}" for c in FAULT_TYPE_CLASSES)),
 }
 CURVE_METRIC = {"detect": "accuracy", "fault-type": "accuracy", "size": "mae_mm", "events": "f1",
-                "sim2real": "auroc"}
+                "sim2real": "auroc", "sim2real-type": "accuracy"}
 #: Valid predicted lengths and interval ends [mm]: no defect (0) up to the longest a spec may draw.
 SIZE_RANGE_MM = (0.0, MAX_DEFECT_LENGTH_MM)
 #: Metrics where smaller is better (for "best baseline").
@@ -210,7 +212,7 @@ def _check_score(frame: pd.DataFrame, task: Task) -> None:
 
 
 _CHECKS = {"detect": _check_detect, "fault-type": _check_fault_type, "size": _check_size, "events": _check_events,
-           "sim2real": _check_score}
+           "sim2real": _check_score, "sim2real-type": _check_fault_type}
 
 
 def align(predictions: pd.DataFrame, truth: pd.DataFrame, task: Task) -> pd.DataFrame:
@@ -417,8 +419,19 @@ def _score_sim2real(task, truth, pred):
     return out, {"defect_length_mm": curve}, {"per_record": per_record}
 
 
+def _score_sim2real_type(task, truth, pred):
+    out, curves, details = _score_fault_type(task, truth, pred)
+    per_record = []
+    for record, rows in truth.assign(pred=pred["fault"].to_numpy()).groupby("record", sort=True):
+        counts = rows["pred"].value_counts()
+        per_record.append({"record": int(record), "fault": rows["fault"].iloc[0], "windows": int(len(rows)),
+                           "accuracy": float(np.mean(rows["pred"] == rows["fault"])),
+                           **{f"pred {c}": int(counts.get(c, 0)) for c in FAULT_TYPE_CLASSES}})
+    return out, curves, {**details, "per_record": per_record}
+
+
 _SCORERS = {"detect": _score_detect, "fault-type": _score_fault_type, "size": _score_size, "events": _score_events,
-            "sim2real": _score_sim2real}
+            "sim2real": _score_sim2real, "sim2real-type": _score_sim2real_type}
 
 
 def leaderboard_columns(task) -> tuple[str, ...]:

@@ -26,7 +26,7 @@ from spallsim.gen.spec import CorpusSpec
 #: The benchmark version this spallsim ships; tasks and their scores are comparable within one version only.
 VERSION = "v1"
 #: Task names in the order ``bench list`` shows them.
-TASK_NAMES = ("detect", "fault-type", "size", "events", "sim2real")
+TASK_NAMES = ("detect", "fault-type", "size", "events", "sim2real", "sim2real-type")
 #: The corpora a task may have, in generation order.
 PARTS = ("train", "test")
 #: The prediction columns each task scores: (required, optional).
@@ -36,6 +36,7 @@ PREDICTION_COLUMNS = {
     "size": (("defect_length_mm",), ("lower_mm", "upper_mm")),
     "events": (("t_entry", "t_exit_impact"), ()),
     "sim2real": (("score",), ()),
+    "sim2real-type": (("fault",), ()),
 }
 
 
@@ -144,7 +145,8 @@ def load_task(name, version: str = VERSION, n_samples=None) -> Task:
     Parameters
     ----------
     name : str or Task
-        ``detect``, ``fault-type``, ``size``, ``events`` or ``sim2real`` (a close match is suggested for a typo);
+        ``detect``, ``fault-type``, ``size``, ``events``, ``sim2real`` or ``sim2real-type`` (a close match is
+        suggested for a typo);
         a Task is returned as it is (or with ``n_samples`` applied).
     version : str
         Benchmark version (``v1``).
