@@ -233,15 +233,30 @@ def _inspect(args) -> None:
 
 
 def _verify(args) -> None:
-    from spallsim.datasets.verify import folder_report
-
-    problems, summary = folder_report(args.folder)
+    problems, summary = _folder_report(args.folder)
     for line in problems:
         print(line)
     if problems:  # main() reports it as the last line, on stderr, with exit status 2
         raise ValueError(f"{args.folder}: {len(problems)} problem{'s' if len(problems) > 1 else ''} found; "
                          "not intact")
     print(summary)
+
+
+def _folder_report(folder) -> tuple[list[str], str]:
+    """The problems of a corpus or model folder (everything checked) and a summary line for an intact one."""
+    root = Path(folder)
+    if (root / "model.json").is_file():
+        from spallsim.models.persist import read_metadata
+
+        try:
+            meta = read_metadata(root)
+        except ValueError as err:
+            return [str(err)], ""
+        files = len(meta.get("files", {}))
+        return [], f"{root}: intact {meta.get('class')} model ({files} files and model.json as saved)"
+    from spallsim.datasets.verify import corpus_report
+
+    return corpus_report(root)
 
 
 def _train(args) -> None:

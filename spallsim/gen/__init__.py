@@ -1,5 +1,6 @@
 """The bearing model (Moazen-Ahmadi & Howard 2013, as corrected in docs/model.md), its integrator, the sensor
-chain and corpus generation."""
+chain and corpus generation, with the corpus folder it writes (schema, atomic writers, folder checks) and the
+recordings it can mix in as a measured background."""
 
 from spallsim.gen.bearing import CATALOG, Bearing, FaultFrequencies
 from spallsim.gen.corpus import generate, regenerate

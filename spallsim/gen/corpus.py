@@ -23,14 +23,8 @@ import pandas as pd
 
 from spallsim import __version__
 from spallsim._threads import default_workers, pinned_threads
-from spallsim.datasets.schema import (
-    EVENT_TYPE,
-    LABEL_COLUMNS,
-    content_checksum,
-    corpus_schema,
-    rows_to_table,
-)
-from spallsim.datasets.verify import (
+from spallsim.gen import preflight, sensor
+from spallsim.gen.folder import (
     ShardError,
     check_own_folder,
     check_shard,
@@ -38,8 +32,6 @@ from spallsim.datasets.verify import (
     remove_own_files,
     remove_temporaries,
 )
-from spallsim.datasets.writer import markdown_table, write_table_atomic, write_text_atomic
-from spallsim.gen import preflight, sensor
 from spallsim.gen.parameters import (
     DEFECT_KINDS,
     PROFILES,
@@ -49,8 +41,16 @@ from spallsim.gen.parameters import (
     rounded_profile,
     sloped_profile,
 )
+from spallsim.gen.schema import (
+    EVENT_TYPE,
+    LABEL_COLUMNS,
+    content_checksum,
+    corpus_schema,
+    rows_to_table,
+)
 from spallsim.gen.simulation import Case, simulate_batch
 from spallsim.gen.spec import CorpusSpec, load_spec
+from spallsim.gen.writer import markdown_table, write_table_atomic, write_text_atomic
 
 G = 9.80665  # standard gravity [m/s^2]: signals are stored in g, as accelerometers (and CWRU) give them
 ROW_GROUP_ROWS = 32  # a row group is a few MB: random access reads little beyond the rows it needs
@@ -281,7 +281,7 @@ def _write_shard(spec_toml: str, relpath: str, rows: pd.DataFrame, out_dir: str,
     spec = load_spec(spec_toml)
     background = None
     if background_path:
-        from spallsim.datasets.cwru import read_cwru_recording
+        from spallsim.gen.recordings import read_cwru_recording
         sig, fs, _ = read_cwru_recording(background_path)
         background = (sig, fs)
     names = sensor_columns(rows)
@@ -407,7 +407,7 @@ def generate(spec: CorpusSpec, out_dir, *, workers: int | None = None, scheduler
         Local threads, a ``distributed.LocalCluster``, or the address of a Dask scheduler.
     resume, overwrite : bool
         Finish an interrupted run (same spec; every finished shard is read and checked first, see
-        :func:`spallsim.datasets.verify.check_shard`, and a bad one written again) / replace an existing
+        :func:`spallsim.gen.folder.check_shard`, and a bad one written again) / replace an existing
         corpus (only the files spallsim writes are deleted). A non-empty folder is refused otherwise, and so is
         one holding files spallsim did not write or a symbolic link where it would write.
     progress : bool

@@ -89,7 +89,7 @@ def check_background(spec, background_path) -> None:
     if not mixed:  # the card would call the corpus not synthetic only, with nothing of the recording in it
         raise ValueError(f"{label} is given but sensor.background_gain is 0 for every sample, so it would never be "
                          "added; give background_gain > 0 in the spec's [sensor] table or drop the background")
-    from spallsim.datasets.cwru import read_cwru_recording
+    from spallsim.gen.recordings import read_cwru_recording
 
     try:
         recording, fs_in, _ = read_cwru_recording(background_path)
