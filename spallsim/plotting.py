@@ -2,8 +2,8 @@
 extra): imported only when a figure is made, each figure on its own Agg canvas (no pyplot state, no display),
 saved atomically.
 
-Layer: above :mod:`spallsim.datasets` (whose atomic writer saves the PNGs), below :mod:`spallsim.models` (whose
-evaluation, realism and timing-study reports draw): README, "Layout".
+Layer: just below :mod:`spallsim.models`, whose evaluation, realism and timing-study reports draw; it needs only the
+atomic writer (README, "Layout").
 """
 
 from __future__ import annotations
