@@ -13,6 +13,7 @@ importable from here too. This module adds the labelled windows, with the bearin
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pandas as pd
@@ -33,7 +34,7 @@ from spallsim.gen.recordings import (  # noqa: F401  (the file reading, importab
 BEARING = "6205"
 
 
-def read_cwru(path, window_s: float | None = None) -> pd.DataFrame:
+def read_cwru(path: str | os.PathLike[str], window_s: float | None = None) -> pd.DataFrame:
     """A CWRU file as labelled rows: the whole record, or non-overlapping windows.
 
     Parameters
@@ -58,7 +59,7 @@ def read_cwru(path, window_s: float | None = None) -> pd.DataFrame:
     labels = parse_name(p.name)
     fs = labels["fs_hz"]
     if window_s is None:
-        n_win, starts = x.size, [0]
+        n_win, starts = x.size, range(1)
     else:
         n_win = round(check_positive("window_s", window_s) * fs)
         if not 1 <= n_win <= x.size:

@@ -8,6 +8,8 @@ against its ``manifest.json`` (``verify="sizes"``: nothing missing, truncated or
 
 from __future__ import annotations
 
+import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +21,8 @@ from spallsim._validate import check_choice
 from spallsim.datasets.verify import check_corpus
 
 
-def shard_files(corpus_dir, split: str | None = None, verify="sizes") -> list[Path]:
+def shard_files(corpus_dir: str | os.PathLike[str], split: str | None = None,
+                verify: str | bool = "sizes") -> list[Path]:
     """The corpus' shard files, sorted, optionally of one split, after checking the corpus at level ``verify``
     (``"sizes"``, ``"full"`` or ``False``; see :mod:`spallsim.datasets.verify`)."""
     data = Path(corpus_dir) / "data"
@@ -34,20 +37,22 @@ def shard_files(corpus_dir, split: str | None = None, verify="sizes") -> list[Pa
     return files
 
 
-def open_dataset(corpus_dir, split: str | None = None, verify="sizes") -> ds.Dataset:
+def open_dataset(corpus_dir: str | os.PathLike[str], split: str | None = None,
+                 verify: str | bool = "sizes") -> ds.Dataset:
     """The corpus (or one split) as a :class:`pyarrow.dataset.Dataset`: lazy, column- and row-group-wise;
     ``verify`` as in :func:`shard_files`."""
     return ds.dataset([str(f) for f in shard_files(corpus_dir, split, verify)], format="parquet")
 
 
-def signal_matrix(column) -> np.ndarray:
+def signal_matrix(column: pa.Array | pa.ChunkedArray) -> np.ndarray:
     """A ``fixed_size_list<float32>`` column as a 2-D float32 array, without copying per row."""
     arr = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
     flat = arr.values.to_numpy(zero_copy_only=False)
     return flat.reshape(len(arr), arr.type.list_size)
 
 
-def load_arrays(corpus_dir, split: str | None = None, columns=None, signal: str = "signal", verify="sizes"):
+def load_arrays(corpus_dir: str | os.PathLike[str], split: str | None = None, columns: Sequence[str] | None = None,
+                signal: str = "signal", verify: str | bool = "sizes") -> tuple[np.ndarray, pd.DataFrame]:
     """(X, labels): the signals as a 2-D float32 array [windows, samples] and the other columns as pandas;
     ``verify`` as in :func:`shard_files`."""
     table = open_dataset(corpus_dir, split, verify).to_table(columns=_with(columns, signal))
@@ -55,7 +60,8 @@ def load_arrays(corpus_dir, split: str | None = None, columns=None, signal: str 
     return X, table.drop_columns([signal]).to_pandas()
 
 
-def load(corpus_dir, split: str | None = None, columns=None, verify="sizes") -> pd.DataFrame:
+def load(corpus_dir: str | os.PathLike[str], split: str | None = None, columns: Sequence[str] | None = None,
+         verify: str | bool = "sizes") -> pd.DataFrame:
     """The corpus (or one split) as a DataFrame; ``signal`` (and ``clean``) rows are views of one 2-D array.
 
     Parameters

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from spallsim._validate import check_choice, check_positive, check_range
 from spallsim.gen.hertz import hamrock_brewe_stiffness, reduced_modulus_pa
 
 #: Catalog geometry [mm]. 6205: CWRU drive end (SKF 6205-2RS JEM); 6203: CWRU fan end.
-CATALOG = {
+CATALOG: dict[str, dict[str, Any]] = {
     "6205": dict(n_balls=9, ball_diameter_mm=7.94, pitch_diameter_mm=39.04),
     "6203": dict(n_balls=8, ball_diameter_mm=6.746, pitch_diameter_mm=28.50),
     # The paper's test bearing (Sawalhi & Randall 2011): D_p = 39 mm, D_b = 7.93 mm, 9 balls.
@@ -32,7 +33,7 @@ class FaultFrequencies:
     bsf_hz: float
     ftf_hz: float
 
-    def orders(self) -> dict:
+    def orders(self) -> dict[str, float]:
         """The frequencies as multiples of shaft speed (orders)."""
         return {k.replace("_hz", ""): v / self.shaft_hz for k, v in vars(self).items() if k != "shaft_hz"}
 
@@ -77,7 +78,7 @@ class Bearing:
     k_outer: float | None = None
     name: str = "custom"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not float(self.n_balls).is_integer() or not 3 <= int(self.n_balls) <= 100:
             raise ValueError(f"n_balls={self.n_balls!r} is out of range; valid range is integers in [3, 100]")
         db = check_positive("ball_diameter_mm", self.ball_diameter_mm)
@@ -102,7 +103,7 @@ class Bearing:
                 check_positive(name, getattr(self, name))
 
     @classmethod
-    def from_catalog(cls, name: str, **overrides) -> Bearing:
+    def from_catalog(cls, name: str, **overrides: Any) -> Bearing:
         """A catalog bearing (``"6205"``, ``"6203"``, ``"paper"``), with any field overridden."""
         check_choice("bearing", name, CATALOG)
         return cls(**{**CATALOG[name], "name": name, **overrides})

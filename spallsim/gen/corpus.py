@@ -390,9 +390,9 @@ def _execute(args, workers: int, scheduler: str):
         cluster.close()
 
 
-def generate(spec: CorpusSpec, out_dir, *, workers: int | None = None, scheduler: str = "local",
-             resume: bool = False, overwrite: bool = False, progress: bool = True, with_clean: bool = True,
-             background_path=None) -> dict:
+def generate(spec: CorpusSpec, out_dir: str | os.PathLike[str], *, workers: int | None = None,
+             scheduler: str = "local", resume: bool = False, overwrite: bool = False, progress: bool = True,
+             with_clean: bool = True, background_path: str | os.PathLike[str] | None = None) -> dict:
     """Generate the corpus of ``spec`` into ``out_dir``.
 
     Parameters
@@ -480,7 +480,7 @@ def _manifest(spec, spec_toml, tasks, shards, with_clean, background_path, secon
     }
 
 
-def regenerate(out_dir, sample_id: int) -> dict:
+def regenerate(out_dir: str | os.PathLike[str], sample_id: int) -> dict:
     """Rebuild one row of a generated corpus exactly, from its spec and ``sample_id`` alone."""
     out = Path(out_dir)
     manifest = json.loads((out / "manifest.json").read_text())

@@ -12,12 +12,20 @@ import dataclasses
 import importlib.resources
 import math
 import tomllib
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
+import numpy.typing as npt
 
 from spallsim._validate import check_choice, check_memory, check_positive, check_range
+
+if TYPE_CHECKING:
+    from spallsim.gen.bearing import Bearing
+
+#: A defect's depth profile: (x, depth) points, both fractions (see :func:`check_profile`).
+Profile: TypeAlias = tuple[tuple[float, float], ...]
 
 #: Spacing of the speed-profile table the kernel interpolates [s] (spallsim.gen.simulation): a speed
 #: fluctuation at or above its Nyquist frequency, 1 / (2 SPEED_TABLE_DT_S) = 2 kHz, cannot be represented.
@@ -26,10 +34,10 @@ SPEED_TABLE_DT_S = 2.5e-4
 _PROFILE_POINT_BYTES = 64
 
 #: Vertical entry and exit walls and a flat bottom: the paper's defect (eq. 4).
-RECTANGULAR = ((0.0, 0.0), (0.0, 1.0), (1.0, 1.0), (1.0, 0.0))
+RECTANGULAR: Profile = ((0.0, 0.0), (0.0, 1.0), (1.0, 1.0), (1.0, 0.0))
 
 
-def sloped_profile(edge_fraction: float) -> tuple:
+def sloped_profile(edge_fraction: float) -> Profile:
     """A flat-bottomed defect whose entry and exit walls slope over ``edge_fraction`` of its length [-]."""
     e = check_range("edge_fraction", edge_fraction, 0.0, 0.5, low_open=False, high_open=False)
     if e == 0.0:
@@ -37,7 +45,7 @@ def sloped_profile(edge_fraction: float) -> tuple:
     return ((0.0, 0.0), (0.5, 1.0), (1.0, 0.0)) if e == 0.5 else ((0.0, 0.0), (e, 1.0), (1.0 - e, 1.0), (1.0, 0.0))
 
 
-def rounded_profile(n: int = 25) -> tuple:
+def rounded_profile(n: int = 25) -> Profile:
     """A defect with a half-sine depth profile (a worn, rounded pit), sampled at ``n`` points (odd, so
     that one point lies at the deepest, the middle)."""
     if not float(n).is_integer() or n < 3 or n % 2 == 0:
@@ -48,10 +56,11 @@ def rounded_profile(n: int = 25) -> tuple:
     return tuple(zip(x, depth, strict=True))
 
 
-PROFILES = {"rectangular": lambda: RECTANGULAR, "sloped": sloped_profile, "rounded": rounded_profile}
+PROFILES: dict[str, Callable[..., Profile]] = {"rectangular": lambda: RECTANGULAR, "sloped": sloped_profile,
+                                               "rounded": rounded_profile}
 
 
-def check_profile(profile) -> tuple:
+def check_profile(profile: Iterable[Sequence[float]]) -> Profile:
     """The profile as a tuple of (x, depth) pairs, or a one-line error naming the bad point.
 
     ``x`` is the position along the rolling direction as a fraction of the length, from the edge a
@@ -81,22 +90,27 @@ class _Defect:
     ``length_mm``, ``depth_mm``, ``angle_deg`` and ``profile``)."""
 
     kind = ""  # the ``fault`` label
+    # the fields of each kind (declared here for the methods below; the dataclasses define them)
+    length_mm: float
+    depth_mm: float
+    angle_deg: float
+    profile: Profile
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         check_positive("length_mm", self.length_mm)
         check_positive("depth_mm", self.depth_mm)
         check_range("angle_deg", self.angle_deg, -180.0, 180.0, low_open=False, high_open=False)
         object.__setattr__(self, "profile", check_profile(self.profile))
 
-    def radius_m(self, bearing) -> float:
+    def radius_m(self, bearing: Bearing) -> float:
         """Radius of the surface the defect is cut into [m]."""
         raise NotImplementedError
 
-    def span_rad(self, bearing) -> float:
+    def span_rad(self, bearing: Bearing) -> float:
         """Angular span of the defect on its surface [rad]."""
         return self.length_mm * 1e-3 / self.radius_m(bearing)
 
-    def check_fits(self, bearing) -> None:
+    def check_fits(self, bearing: Bearing) -> None:
         """Refuse a defect the geometry cannot hold: depth below the ball radius, a span below 45 deg."""
         check_range("depth_mm", self.depth_mm, 0.0, bearing.ball_diameter_mm / 2)
         check_range("length_mm", self.length_mm, 0.0, 0.25 * math.pi * self.radius_m(bearing) * 1e3)
@@ -128,10 +142,10 @@ class OuterRaceDefect(_Defect):
     length_mm: float
     depth_mm: float
     angle_deg: float = 0.0
-    profile: tuple = RECTANGULAR
+    profile: Profile = RECTANGULAR
     kind = "outer_race"
 
-    def radius_m(self, bearing) -> float:
+    def radius_m(self, bearing: Bearing) -> float:
         return bearing.r_outer_m
 
 
@@ -157,10 +171,10 @@ class InnerRaceDefect(_Defect):
     length_mm: float
     depth_mm: float
     angle_deg: float = 0.0
-    profile: tuple = RECTANGULAR
+    profile: Profile = RECTANGULAR
     kind = "inner_race"
 
-    def radius_m(self, bearing) -> float:
+    def radius_m(self, bearing: Bearing) -> float:
         return bearing.r_inner_m
 
 
@@ -188,23 +202,25 @@ class BallDefect(_Defect):
     depth_mm: float
     ball: int = 0
     angle_deg: float = 0.0
-    profile: tuple = RECTANGULAR
+    profile: Profile = RECTANGULAR
     kind = "ball"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         super().__post_init__()
         if not float(self.ball).is_integer() or self.ball < 0:
             raise ValueError(f"ball={self.ball!r} is out of range; valid range is integers >= 0")
 
-    def radius_m(self, bearing) -> float:
+    def radius_m(self, bearing: Bearing) -> float:
         return bearing.r_ball_m
 
-    def check_fits(self, bearing) -> None:
+    def check_fits(self, bearing: Bearing) -> None:
         super().check_fits(bearing)
         check_range("ball", self.ball, -1, bearing.n_balls)
 
 
-DEFECT_KINDS = {c.kind: c for c in (OuterRaceDefect, InnerRaceDefect, BallDefect)}
+#: Any one defect.
+Defect: TypeAlias = OuterRaceDefect | InnerRaceDefect | BallDefect
+DEFECT_KINDS: dict[str, type[Defect]] = {c.kind: c for c in (OuterRaceDefect, InnerRaceDefect, BallDefect)}
 
 
 @dataclass(frozen=True)
@@ -222,10 +238,10 @@ class SpeedProfile:
     :meth:`sinusoid` and :meth:`from_tachometer` for the common cases.
     """
 
-    t_s: tuple
-    rpm: tuple
+    t_s: tuple[float, ...]
+    rpm: tuple[float, ...]
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         t = tuple(float(x) for x in self.t_s)
         r = tuple(check_range("rpm", x, 0.0, 60000.0) for x in self.rpm)
         if len(t) != len(r) or len(t) < 1:
@@ -258,7 +274,7 @@ class SpeedProfile:
         return cls(tuple(t), tuple(rpm * (1 + amplitude * math.sin(2 * math.pi * f * x + ph)) for x in t))
 
     @classmethod
-    def from_tachometer(cls, pulse_times_s, pulses_per_rev: int = 1) -> SpeedProfile:
+    def from_tachometer(cls, pulse_times_s: Iterable[float], pulses_per_rev: int = 1) -> SpeedProfile:
         """Speed from a tachometer's pulse times [s]: 60 / (pulses_per_rev dt) at each interval's midpoint."""
         p = [float(x) for x in pulse_times_s]
         if len(p) < 2 or any(b <= a for a, b in zip(p, p[1:], strict=False)):
@@ -266,14 +282,14 @@ class SpeedProfile:
         mid = tuple(0.5 * (a + b) for a, b in zip(p, p[1:], strict=False))
         return cls(mid, tuple(60.0 / (pulses_per_rev * (b - a)) for a, b in zip(p, p[1:], strict=False)))
 
-    def rpm_at(self, t_s):
+    def rpm_at(self, t_s: float | Sequence[float] | npt.NDArray[np.floating[Any]]) -> np.ndarray | float:
         """Shaft speed at times ``t_s`` [rev/min]."""
         return np.interp(t_s, self.t_s, self.rpm)
 
     def mean_rpm(self, duration_s: float) -> float:
         """Mean shaft speed over [0, duration_s] [rev/min] (exact for the piecewise-linear profile)."""
         t = np.unique(np.clip(np.concatenate([[0.0, duration_s], self.t_s]), 0.0, duration_s))
-        r = self.rpm_at(t)
+        r = np.interp(t, self.t_s, self.rpm)
         return float(np.sum(0.5 * (r[1:] + r[:-1]) * np.diff(t)) / duration_s)
 
 
@@ -296,7 +312,7 @@ class Operating:
     load_n: float
     load_angle_deg: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         check_range("rpm", self.rpm, 0.0, 60000.0)
         check_range("load_n", self.load_n, 0.0, 1e6, low_open=False)
         check_range("load_angle_deg", self.load_angle_deg, -180.0, 180.0, low_open=False, high_open=False)
@@ -306,7 +322,7 @@ class Operating:
 PARAMETER_SET_KEYS = ("value", "unit", "source")
 
 
-def _parameter_sets_dir():
+def _parameter_sets_dir() -> Any:
     return importlib.resources.files("spallsim.gen").joinpath("parameter_sets")
 
 
@@ -387,7 +403,7 @@ class Dynamics:
     ball_damping_ns_m: float = _PAPER["ball_damping_ns_m"]
     gravity_m_s2: float = _PAPER["gravity_m_s2"]
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             if f.name == "resonator_damping_ratio":
                 check_range(f.name, self.resonator_damping_ratio, 0.0, 1.0, low_open=False)

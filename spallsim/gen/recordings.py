@@ -111,7 +111,7 @@ def read_drive_end(path) -> tuple[Path, np.ndarray, float]:
     return p, x, rpm
 
 
-def read_cwru_recording(path) -> tuple[np.ndarray, float, float]:
+def read_cwru_recording(path: str | os.PathLike[str]) -> tuple[np.ndarray, float, float]:
     """A CWRU file's drive-end signal, for use as a measured background.
 
     Parameters

@@ -9,8 +9,9 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba as nb
 import numpy as np
@@ -47,6 +48,7 @@ from spallsim.gen.parameters import (
     PRESETS,
     SPEED_TABLE_DT_S,
     BallDefect,
+    Defect,
     Dynamics,
     InnerRaceDefect,
     Operating,
@@ -125,18 +127,18 @@ class Case:
     """
 
     bearing: Bearing
-    defect: OuterRaceDefect | None
+    defect: Defect | tuple[Defect, ...] | None
     operating: Operating
     dynamics: Dynamics = field(default_factory=Dynamics)
     ball0_angle_deg: float | None = None
     cage_slip: float = 0.0
-    ball_offsets_deg: tuple | None = None
+    ball_offsets_deg: tuple[float, ...] | None = None
     speed_ripple: float = 0.0
     speed_ripple_phase_deg: float = 0.0
     speed_profile: SpeedProfile | None = None
-    ball_diameter_deviations_um: tuple | None = None
+    ball_diameter_deviations_um: tuple[float, ...] | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not isinstance(self.bearing, Bearing):
             raise ValueError(f"bearing={self.bearing!r} must be a spallsim.gen.Bearing")
         if not isinstance(self.operating, Operating):
@@ -177,13 +179,15 @@ class Case:
         return np.zeros(self.bearing.n_balls) if dev is None else 0.5e-6 * np.asarray(dev, dtype=float)
 
     @property
-    def defects(self) -> tuple:
+    def defects(self) -> tuple[Defect, ...]:
         """The defects as a tuple (empty for a healthy bearing)."""
         d = self.defect
         return () if d is None else d if isinstance(d, tuple) else (d,)
 
     def describe(self) -> str:
-        def one(d):
+        """One line naming the bearing, the defects and the operating point."""
+
+        def one(d: Defect) -> str:
             where = f" on ball {d.ball}" if isinstance(d, BallDefect) else ""
             return f"{d.kind.replace('_', ' ')} {d.length_mm:g} x {d.depth_mm:g} mm at {d.angle_deg:g} deg{where}"
 
@@ -242,25 +246,31 @@ class SimulationResult:
     events: pd.DataFrame
     fs_hz: float
     case: Case
-    traces: dict | None = None
-    stats: dict = field(default_factory=dict)
+    traces: dict[str, np.ndarray] | None = None
+    stats: dict[str, Any] = field(default_factory=dict)
     _inner: _Decimated | None = field(default=None, repr=False, compare=False)
 
     @property
     def inner_race_acceleration_x(self) -> np.ndarray:
-        return self._inner.get()[0]
+        return self._inner_channels()[0]
 
     @property
     def inner_race_acceleration_y(self) -> np.ndarray:
-        return self._inner.get()[1]
+        return self._inner_channels()[1]
+
+    def _inner_channels(self) -> np.ndarray:
+        if self._inner is None:
+            raise ValueError("this SimulationResult holds no inner-race channels (it was not made by simulate)")
+        return self._inner.get()
 
 
 class _Decimated:
     """Fine-grid channels, anti-aliased and decimated when first asked for (see ``_decimate``)."""
 
     def __init__(self, fine: np.ndarray, m: int, start: int, n: int):
-        self._fine, self._m, self._start, self._n = fine, m, start, n
-        self._coarse = None
+        self._fine: Any = fine  # None once decimated
+        self._m, self._start, self._n = m, start, n
+        self._coarse: np.ndarray | None = None
 
     def get(self) -> np.ndarray:
         if self._coarse is None:
@@ -269,16 +279,19 @@ class _Decimated:
         return self._coarse
 
 
-def simulate(bearing, defect, operating, duration_s, fs_hz, *, dynamics=None, ball0_angle_deg=None,
-             traces=False, tol=None, max_step_s=H_MAX_S, method=DEFAULT_METHOD) -> SimulationResult:
+def simulate(bearing: Bearing, defect: Defect | tuple[Defect, ...] | None, operating: Operating, duration_s: float,
+             fs_hz: float, *, dynamics: Dynamics | None = None, ball0_angle_deg: float | None = None,
+             traces: bool = False, tol: float | None = None, max_step_s: float = H_MAX_S,
+             method: str = DEFAULT_METHOD) -> SimulationResult:
     """Simulate one bearing (see :class:`Case` and :func:`simulate_batch` for the parameters)."""
     case = Case(bearing, defect, operating, dynamics or Dynamics(), ball0_angle_deg)
     return simulate_batch([case], duration_s, fs_hz, traces=traces, tol=tol, max_step_s=max_step_s,
                           method=method)[0]
 
 
-def simulate_batch(cases, duration_s, fs_hz, *, traces=False, tol=None,
-                   max_step_s=H_MAX_S, method=DEFAULT_METHOD) -> list[SimulationResult]:
+def simulate_batch(cases: Sequence[Case], duration_s: float, fs_hz: float, *, traces: bool = False,
+                   tol: float | None = None, max_step_s: float = H_MAX_S,
+                   method: str = DEFAULT_METHOD) -> list[SimulationResult]:
     """Simulate many bearings in one vectorised, multi-core call.
 
     Parameters
@@ -329,7 +342,7 @@ def simulate_batch(cases, duration_s, fs_hz, *, traces=False, tol=None,
         if not isinstance(c, Case):
             raise ValueError(f"cases must hold spallsim.gen.Case objects, got {c!r}")
     _check_batch_memory(cases, duration_s, fs_hz, traces)
-    results = [None] * len(cases)
+    results: list[Any] = [None] * len(cases)  # each filled below
     # One kernel call per ball count and method. Within it, the lanes of a group step in lockstep until the
     # slowest is done, so cases of similar cost (time spent inside the defect: its length) share
     # groups; a case's result does not depend on its neighbours, only the wall time does.
@@ -474,7 +487,7 @@ def _preset_ratios(case: Case) -> list[tuple]:
     geometry's own Hertz constants) and of every positive dynamic parameter (against the preset)."""
     b, dyn = case.bearing, case.dynamics
     geometry = dataclasses.replace(b, k_inner=None, k_outer=None).hertz_constants()
-    defaults = {f.name: f.default for f in dataclasses.fields(Bearing)}
+    defaults: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(Bearing)}
     pairs = [(name, getattr(b, name), k) for name, k in zip(("k_inner", "k_outer"), geometry, strict=True)
              if getattr(b, name) is not None]
     pairs += [(name, getattr(b, name), defaults[name]) for name in ("youngs_modulus_pa", "ball_density_kg_m3")]
@@ -519,7 +532,7 @@ def _case_columns(case: Case, t_end: float) -> _CaseColumns:
         table = np.ones(2)
     else:
         n = int(math.ceil(t_end / SPEED_TABLE_DT_S)) + 2
-        table = case.speed_profile.rpm_at(np.arange(n) * SPEED_TABLE_DT_S) / op.rpm
+        table = np.asarray(case.speed_profile.rpm_at(np.arange(n) * SPEED_TABLE_DT_S)) / op.rpm
         p[eq.SPD_INV_DT] = 1.0 / SPEED_TABLE_DT_S
     omega_shaft = 2 * math.pi * op.rpm / 60.0
     omega_spin = -2 * math.pi * b.fault_frequencies(op.rpm).bsf_hz * (1.0 - case.cage_slip)
@@ -571,8 +584,8 @@ class _KernelInputs:
     def lanes(self, g) -> _KernelInputs:
         """The inputs of lanes ``g`` (an index array of LANES lanes)."""
         pick = lambda x: np.ascontiguousarray(x[..., g])  # noqa: E731
-        return _KernelInputs(*(pick(x) for x in (self.P, self.ANG, self.CA, self.SA, self.SPD, self.GE, self.GV)),
-                             self.ball0[g], self.n_slot)
+        return _KernelInputs(pick(self.P), pick(self.ANG), pick(self.CA), pick(self.SA), pick(self.SPD),
+                             pick(self.GE), pick(self.GV), self.ball0[g], self.n_slot)
 
     def fastest(self) -> tuple[np.ndarray, np.ndarray]:
         """Per lane the fastest angular speed [rad/s] of a ball over a race defect, and of a ball defect's

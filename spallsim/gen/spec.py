@@ -50,10 +50,12 @@ import keyword
 import math
 import os
 import re
+import tomllib
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import UnionType
-from typing import Annotated, Literal, Union, get_args, get_origin
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 import numpy as np
 import pandas as pd
@@ -76,11 +78,6 @@ from spallsim import _libm
 from spallsim.gen.bearing import BALL_DEVIATION_MAX_UM, CATALOG, Bearing
 from spallsim.gen.parameters import PROFILES
 from spallsim.gen.sensor import PARAM_RANGES
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10: the same parser, packaged as tomli
-    import tomli as tomllib
 
 __all__ = [
     "DEFECT_KINDS", "DIST_MODELS", "FAULT_CLASSES", "HEALTHY", "HOLDOUT_KEYS", "MAX_DEFECT_LENGTH_MM", "MULTIPLE",
@@ -109,7 +106,8 @@ PROFILE_NAMES: tuple[str, ...] = tuple(PROFILES)
 SPEED_PROFILES: tuple[str, ...] = ("constant", "ramp", "sinusoid")
 SPLITS: tuple[str, ...] = ("train", "validation", "test")
 #: Plan columns a hold-out design may split on.
-HOLDOUT_KEYS: tuple[str, ...] = ("rpm", "load_n", "defect_length_mm")
+HoldoutKey = Literal["rpm", "load_n", "defect_length_mm"]
+HOLDOUT_KEYS: tuple[str, ...] = get_args(HoldoutKey)
 #: The plan's fixed columns; sensor parameters follow, one column each. New columns are appended.
 PLAN_COLUMNS: tuple[str, ...] = (
     "sample_id", "seed_entropy", "seed_spawn_key", "split", "fault", "bearing", "defect_length_mm",
@@ -235,8 +233,8 @@ def _check_weights(weights, n: int, what: str) -> list:
         return []
     if len(weights) != n:
         return [(("weights",), weights, f"has {len(weights)} entries for {n} {what}; give one weight each")]
-    lines = [(("weights", i), w, "is out of range; valid range is [0, 1]") for i, w in enumerate(weights)
-             if not 0 <= w <= 1]
+    lines: list[tuple[tuple[Any, ...], Any, str]] = [
+        (("weights", i), w, "is out of range; valid range is [0, 1]") for i, w in enumerate(weights) if not 0 <= w <= 1]
     if not lines and abs(sum(weights) - 1) > _SUM_TOL:
         lines.append((("weights",), weights, f"sum to {sum(weights):.6g}; they must sum to 1"))
     return lines
@@ -268,7 +266,7 @@ class _Dist(_Model):
 
     def bound_items(self) -> list:
         """``(relative key path, value)`` of every key bounding the support (checked against field ranges)."""
-        return [(("low",), self.low), (("high",), self.high)]
+        return [(("low",), self.low), (("high",), self.high)]  # type: ignore[attr-defined]  # subclasses' fields
 
     def support(self) -> tuple[float, float]:
         """Smallest and largest value a draw can take."""
@@ -370,8 +368,8 @@ class _Weighted(_Model):
 
     def _drawn(self, u, dtype) -> np.ndarray:
         """The values at cumulative probabilities ``u``."""
-        weights = self.weights or [1.0] * len(self.values)
-        return np.asarray(self.values, dtype=dtype)[_pick(np.asarray(u, dtype=float), weights)]
+        values, weights = self.values, self.weights  # type: ignore[attr-defined]  # each subclass declares both
+        return np.asarray(values, dtype=dtype)[_pick(np.asarray(u, dtype=float), weights or [1.0] * len(values))]
 
 
 class Choice(_Dist, _Weighted):
@@ -651,7 +649,7 @@ class HoldoutSplit(_Model):
     """Samples whose ``by`` value lies in a range go to that split, all others to train: leakage-free."""
 
     method: Literal["holdout"] = Field("holdout", description="split design tag")
-    by: Literal[HOLDOUT_KEYS] = Field(
+    by: HoldoutKey = Field(
         description="plan column the ranges apply to (by defect_length_mm, healthy samples go to train)")
     validation: tuple[Number, Number] = Field(description="closed range [lo, hi] held out for validation")
     test: tuple[Number, Number] = Field(description="closed range [lo, hi] held out for test")
@@ -870,8 +868,8 @@ class CorpusSpec(_Model):
         v, s, n, d = self._uniforms_2(ids), _SLOTS_2, len(ids), self.defect
         pairs = np.asarray(MULTIPLE_PAIRS, dtype=object)[_pick(v[:, s["pair"]], [1.0] * len(MULTIPLE_PAIRS))]
         multiple, faulty = fault == MULTIPLE, fault != HEALTHY
-        kind = np.where(multiple, pairs[:, 0], np.where(faulty, fault, None)).astype(object)
-        kind2 = np.where(multiple, pairs[:, 1], None).astype(object)
+        kind = np.asarray(np.where(multiple, pairs[:, 0], np.where(faulty, fault, None)), dtype=object)
+        kind2 = np.asarray(np.where(multiple, pairs[:, 1], None), dtype=object)
 
         def draw(key, slot, mask):  # a number for the rows in mask, NaN elsewhere
             return np.where(mask, getattr(d, key).ppf(v[:, s[slot]]), np.nan) if d else np.full(n, np.nan)
@@ -932,7 +930,7 @@ def _defect_fit_lines(depth, length, bearings: Bearings, kinds=("outer_race",)) 
     lines = [] if depth is None else _fit_lines("depth_mm", depth, bearings.ball_radii_mm(), "the ball radius")
     if length is not None and kinds:
         limits = bearings.max_lengths_mm(kinds)
-        surface = min(bearings._spans_mm(min(limits, key=limits.get), kinds))[1]
+        surface = min(bearings._spans_mm(min(limits, key=lambda k: limits[k]), kinds))[1]
         lines += _fit_lines("length_mm", length, limits, f"a 45 deg span of {surface}")
     return lines
 
@@ -960,8 +958,8 @@ def _sensor_lines(name: str, dist, window: Window | None) -> list:
                                             "bare number or {dist = \"choice\", values = [...]}")]
     lines = [((name,) + p, v, f"is out of range; valid {'values are' if valid.values else 'range is'} {valid.text()}")
              for p, v in dist.bound_items() if not valid.contains(v)]
-    nyquist = None if window is None else window.fs_hz / 2
-    if name == "highpass_hz" and not lines and nyquist is not None and dist.support()[1] > nyquist:
+    nyquist = math.inf if window is None else window.fs_hz / 2
+    if name == "highpass_hz" and not lines and window is not None and dist.support()[1] > nyquist:
         path, v = dist.upper_item()  # the accelerometer's high-pass must lie below the Nyquist frequency
         lines.append(((name,) + path, v, f"is out of range at window.fs_hz={window.fs_hz:g}; valid range is "
                                          f"[0, {nyquist:g}] (below the Nyquist frequency)"))
@@ -994,13 +992,15 @@ def _cross_check_lines(data) -> list[str]:
     """
     if not isinstance(data, dict):
         return []
-    raw = lambda key: data.get(key) if isinstance(data.get(key), dict) else {}
+    def raw(key: str) -> dict:
+        value = data.get(key)
+        return value if isinstance(value, dict) else {}
+
     names = data.get("bearings", {"names": ["6205"]})
     bearings = _valid_or_none(_BEARINGS, {"names": names} if isinstance(names, list) else names)
     defect, operating = raw("defect"), raw("operating")
     depth, length = (_valid_or_none(_DIST, defect[k]) if k in defect else None for k in ("depth_mm", "length_mm"))
-    faults = data.get("faults") if isinstance(data.get("faults"), dict) else {}
-    faults = {k: v for k, v in faults.items() if k in FAULT_CLASSES and isinstance(v, (int, float))}
+    faults = {k: v for k, v in raw("faults").items() if k in FAULT_CLASSES and isinstance(v, (int, float))}
     kinds = _defect_kinds(faults)
     lines = [(("defect",) + p, v, m) for p, v, m in _defect_fit_lines(depth, length, bearings, kinds)] if bearings \
         else []
@@ -1020,7 +1020,7 @@ def _refusal(exc: ValidationError, data) -> ValueError:
 
 def _fit_lines(key: str, dist, limits: dict, what: str) -> list:
     """Error lines if the distribution's largest value reaches the smallest of the bearings' ``limits`` [mm]."""
-    name = min(limits, key=limits.get)
+    name = min(limits, key=lambda k: limits[k])
     path, value = dist.upper_item()
     if value < limits[name]:
         return []
@@ -1040,7 +1040,7 @@ def list_presets() -> list[str]:
     return sorted(p.name[:-5] for p in _presets_dir().iterdir() if p.name.endswith(".toml"))
 
 
-def load_preset(name: str, overrides=()) -> CorpusSpec:
+def load_preset(name: str, overrides: Iterable[str] = ()) -> CorpusSpec:
     """The shipped preset ``name`` (``quick``, ``size_regression``, ``detection``, ``size_evaluation``,
     ``faults``, ``sim2real``) with ``overrides`` applied (see :func:`load_spec`); unknown names suggest one."""
     names = list_presets()
@@ -1049,7 +1049,7 @@ def load_preset(name: str, overrides=()) -> CorpusSpec:
     return load_spec(_presets_dir().joinpath(f"{name}.toml").read_text(encoding="utf-8"), overrides)
 
 
-def _is_path(source) -> bool:
+def _is_path(source: str | os.PathLike[str]) -> bool:
     if isinstance(source, os.PathLike):
         return True
     if "\n" in source:
@@ -1060,7 +1060,7 @@ def _is_path(source) -> bool:
         return False
 
 
-def load_spec(source, overrides=()) -> CorpusSpec:
+def load_spec(source: str | os.PathLike[str], overrides: Iterable[str] = ()) -> CorpusSpec:
     """Read and validate a corpus spec.
 
     Parameters
@@ -1082,7 +1082,7 @@ def load_spec(source, overrides=()) -> CorpusSpec:
         ``operating.rpm.low=-5.0 is out of range; valid range is (0, 60000)``; nothing half-validated is returned.
         A bad override is refused the same way, before the spec is validated.
     """
-    text = Path(source).read_text(encoding="utf-8") if _is_path(source) else source
+    text = Path(source).read_text(encoding="utf-8") if _is_path(source) else str(source)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -1097,7 +1097,7 @@ _BARE_WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_.+-]*")  # what a user meant as a 
 _TOML_POSITION = re.compile(r"\s*\(at (line \d+, column \d+|end of document)\)$")
 
 
-def apply_overrides(data: dict, overrides) -> dict:
+def apply_overrides(data: dict, overrides: Iterable[str]) -> dict:
     """A raw spec (the parsed TOML, before validation) with ``KEY=VALUE`` overrides applied in order.
 
     Parameters
@@ -1237,7 +1237,9 @@ def _walk(loc) -> tuple[list, object]:
 
 def _walk_ranged(loc) -> tuple[list, object, str]:
     """:func:`_walk` plus what the innermost ranged key on the path takes (:func:`_range_text`)."""
-    tp, path, rng = CorpusSpec, [], ""
+    tp: Any = CorpusSpec
+    path: list = []
+    rng = ""
     for part in loc:
         if part == "[key]":  # pydantic's marker for an error in a dict key, which is the path's last part
             continue
@@ -1247,7 +1249,7 @@ def _walk_ranged(loc) -> tuple[list, object, str]:
             tp = tags[part]
             continue
         path.append(part)
-        meta = ()
+        meta: Any = ()
         if isinstance(tp, type) and issubclass(tp, BaseModel):
             if issubclass(tp, _Dist) and part not in _RANGED_DIST_KEYS:  # std, weights: not in the key's range
                 rng = ""
@@ -1290,7 +1292,7 @@ _TYPE_MESSAGES = {
 }
 
 
-def _error_lines(err: dict) -> list[str]:
+def _error_lines(err: Mapping[str, Any]) -> list[str]:
     """One line per bad field for one pydantic error."""
     typ, loc, value = err["type"], err["loc"], err.get("input", _NO_VALUE)
     path, tp, rng = _walk_ranged(loc)

@@ -9,15 +9,20 @@ from __future__ import annotations
 import contextlib
 import os
 import secrets
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import pyarrow as pa
 import pyarrow.fs  # noqa: F401  (pa.fs)
 import pyarrow.parquet as pq
 
+if TYPE_CHECKING:
+    import pandas as pd
+
 
 @contextlib.contextmanager
-def atomic_output(path):
+def atomic_output(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; move it onto ``path`` only if the block succeeds.
 
     Parameters
@@ -47,14 +52,15 @@ def atomic_output(path):
         tmp.unlink(missing_ok=True)
 
 
-def write_text_atomic(path, text: str) -> Path:
+def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path``, atomically (see :func:`atomic_output`)."""
     with atomic_output(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)
 
 
-def write_table_atomic(table: pa.Table, path, *, filesystem=None, compression: str = "zstd", **parquet_options):
+def write_table_atomic(table: pa.Table, path: str | os.PathLike[str], *, filesystem: Any = None,
+                       compression: str = "zstd", **parquet_options: Any) -> str | os.PathLike[str]:
     """Write ``table`` to ``path`` as Parquet, atomically.
 
     Parameters
@@ -81,17 +87,17 @@ def write_table_atomic(table: pa.Table, path, *, filesystem=None, compression: s
             pq.write_table(table, tmp, compression=compression, **parquet_options)
         return Path(path)
     folder, name = str(path).rsplit("/", 1)
-    tmp = f"{folder}/.{name}.{secrets.token_hex(4)}.tmp"
+    remote_tmp = f"{folder}/.{name}.{secrets.token_hex(4)}.tmp"
     try:
-        pq.write_table(table, tmp, filesystem=filesystem, compression=compression, **parquet_options)
-        filesystem.move(tmp, str(path))
+        pq.write_table(table, remote_tmp, filesystem=filesystem, compression=compression, **parquet_options)
+        filesystem.move(remote_tmp, str(path))
     finally:
-        if filesystem.get_file_info(tmp).type != pa.fs.FileType.NotFound:
-            filesystem.delete_file(tmp)
+        if filesystem.get_file_info(remote_tmp).type != pa.fs.FileType.NotFound:
+            filesystem.delete_file(remote_tmp)
     return path
 
 
-def markdown_table(df, digits: int = 4) -> str:
+def markdown_table(df: pd.DataFrame, digits: int = 4) -> str:
     """A DataFrame as a GitHub-flavoured Markdown table, floats to ``digits`` significant digits."""
     cell = lambda v: f"{v:.{digits}g}" if isinstance(v, float) else str(v)
     head = "| " + " | ".join(map(str, df.columns)) + " |"

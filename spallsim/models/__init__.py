@@ -4,6 +4,8 @@ The estimators need scikit-learn and the CNNs torch (the optional ``ml`` extra);
 used, so the timing rule's functions, the spectra and everything that relies on them work without either.
 """
 
+from typing import Any
+
 from spallsim.models.persist import load, save
 from spallsim.models.spectra import Kurtogram, fast_kurtogram, order_spectrum, squared_envelope_spectrum
 from spallsim.models.timing import (
@@ -25,7 +27,7 @@ __all__ = [*_LAZY, "Kurtogram", "break_length_mm", "corrected_length_mm", "defec
            "save", "squared_envelope_spectrum"]
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> Any:
     if name in _LAZY:
         import importlib
 

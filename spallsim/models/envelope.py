@@ -7,7 +7,11 @@ sit :class:`EnvelopeFeatures` (a scikit-learn transformer of corpus rows), :clas
 
 from __future__ import annotations
 
+from typing import Any, Self
+
 import numpy as np
+import numpy.typing as npt
+import pandas as pd
 from sklearn.base import BaseEstimator, ClassifierMixin, RegressorMixin, TransformerMixin, clone
 from sklearn.ensemble import RandomForestRegressor
 from sklearn.linear_model import LogisticRegression
@@ -26,9 +30,9 @@ from spallsim.models.spectra import _as_signal, line_to_background_db, squared_e
 # Features
 # --------------------------------------------------------------------------------------------------------------
 
-def _targets(orders: dict, n_harmonics: int):
+def _targets(orders: dict, n_harmonics: int) -> list[tuple[str, float, float | None]]:
     """(name, carrier order, sideband spacing [orders] or None) for each line feature."""
-    out = []
+    out: list[tuple[str, float, float | None]] = []
     for h in range(1, n_harmonics + 1):
         out.append((f"bpfo_h{h}", h * orders["bpfo"], None))
     for h in range(1, n_harmonics + 1):
@@ -58,7 +62,7 @@ MIN_GROUP_ROWS = 20
 TIMING_FEATURES = ("timing_log_length_mm", "timing_impact_snr", "timing_coherence", "timing_slip")
 
 
-def timing_features(X, impact_snr: float = 2.0) -> np.ndarray:
+def timing_features(X: pd.DataFrame, impact_snr: float = 2.0) -> np.ndarray:
     """The timing rule's measurements per row [rows, len(TIMING_FEATURES)] (see :class:`EnvelopeFeatures`).
 
     The detection threshold is low on purpose: a learner that also sees the burst's ``impact_snr`` can weigh a
@@ -93,13 +97,13 @@ def envelope_row_features(x, fs_hz: float, rpm: float, orders: dict, band_hz=Non
     x = _as_signal(x)
     f, s = squared_envelope_spectrum(x, fs_hz, band_hz, n_levels)
     f_r = check_positive("rpm", rpm) / 60.0
-    out = []
+    out: list[float] = []
     for _, order, sb in _targets(orders, n_harmonics):
         w = tolerance * order * f_r  # slip scales the carrier; the sidebands move with it
         out.append(line_to_background_db(f, s, order * f_r, w, background))
         if sb is not None:
-            out.append(np.mean([line_to_background_db(f, s, (order + k * sb) * f_r, w, background)
-                                for k in (-1, 1)]))
+            out.append(float(np.mean([line_to_background_db(f, s, (order + k * sb) * f_r, w, background)
+                                for k in (-1, 1)])))
     return np.array(out + _time_features(x))
 
 
@@ -140,8 +144,9 @@ class EnvelopeFeatures(TransformerMixin, BaseEstimator):
     few bins against a median); a fault line tens of dB.
     """
 
-    def __init__(self, band_hz=None, n_levels=6, n_harmonics=3, tolerance=0.02, background=0.10, progress=False,
-                 timing=False):
+    def __init__(self, band_hz: tuple[float, float] | None = None, n_levels: int = 6, n_harmonics: int = 3,
+                 tolerance: float = 0.02, background: float = 0.10, progress: bool = False,
+                 timing: bool = False) -> None:
         self.band_hz = band_hz
         self.n_levels = n_levels
         self.n_harmonics = n_harmonics
@@ -150,14 +155,14 @@ class EnvelopeFeatures(TransformerMixin, BaseEstimator):
         self.progress = progress
         self.timing = timing
 
-    def fit(self, X, y=None):
+    def fit(self, X: pd.DataFrame, y: npt.ArrayLike | None = None) -> Self:
         """Check the columns and record the feature names; the features need no training. Returns self."""
         check_rows(X, ROW_COLUMNS, type(self).__name__)
         self.feature_names_out_ = self.get_feature_names_out()
         self.n_features_out_ = self.feature_names_out_.size
         return self
 
-    def transform(self, X) -> np.ndarray:
+    def transform(self, X: pd.DataFrame) -> np.ndarray:
         """Features [rows, features] of the rows of ``X`` (a DataFrame in the shard schema)."""
         check_is_fitted(self, "feature_names_out_")
         check_rows(X, ROW_COLUMNS, type(self).__name__)
@@ -169,12 +174,13 @@ class EnvelopeFeatures(TransformerMixin, BaseEstimator):
             return np.empty((0, len(self.feature_names_out_)))
         return np.hstack([np.vstack(rows), timing_features(X)]) if self.timing else np.vstack(rows)
 
-    def get_feature_names_out(self, input_features=None) -> np.ndarray:
+    def get_feature_names_out(self, input_features: npt.ArrayLike | None = None) -> np.ndarray:
         """Names of the output columns."""
         return np.array(_feature_names(self.n_harmonics) + list(TIMING_FEATURES if self.timing else ()), dtype=object)
 
 
-def bpfo_score(X, band_hz=None, n_levels: int = 6, tolerance: float = 0.02, background: float = 0.10) -> np.ndarray:
+def bpfo_score(X: pd.DataFrame, band_hz: tuple[float, float] | None = None, n_levels: int = 6,
+               tolerance: float = 0.02, background: float = 0.10) -> np.ndarray:
     """Training-free outer-race score per row: the squared-envelope BPFO line-to-background ratio [dB].
 
     Parameters
@@ -228,7 +234,8 @@ class EnvelopeClassifier(ClassifierMixin, BaseEstimator):
         The training domain is that of the rows themselves.
     """
 
-    def __init__(self, band_hz=None, n_levels=6, n_harmonics=3, classifier=None, progress=False, augment=False):
+    def __init__(self, band_hz: tuple[float, float] | None = None, n_levels: int = 6, n_harmonics: int = 3,
+                 classifier: Any = None, progress: bool = False, augment: bool | dict[str, Any] = False) -> None:
         self.band_hz = band_hz
         self.n_levels = n_levels
         self.n_harmonics = n_harmonics
@@ -236,7 +243,7 @@ class EnvelopeClassifier(ClassifierMixin, BaseEstimator):
         self.progress = progress
         self.augment = augment
 
-    def fit(self, X, y):
+    def fit(self, X: pd.DataFrame, y: npt.ArrayLike) -> Self:
         """Fit on rows ``X`` (shard schema) and labels ``y`` (and their augmented copies). Returns self."""
         settings = _augment.settings(self.augment)
         check_rows(X, ROW_COLUMNS, type(self).__name__)
@@ -248,15 +255,15 @@ class EnvelopeClassifier(ClassifierMixin, BaseEstimator):
         self.domain_ = training_domain(X)
         return self
 
-    def predict(self, X) -> np.ndarray:
+    def predict(self, X: pd.DataFrame) -> np.ndarray:
         """Predicted label of each row."""
         return self._checked(X).predict(X)
 
-    def predict_proba(self, X) -> np.ndarray:
+    def predict_proba(self, X: pd.DataFrame) -> np.ndarray:
         """Class probabilities [rows, classes], columns in ``classes_`` order."""
         return self._checked(X).predict_proba(X)
 
-    def _checked(self, X) -> Pipeline:
+    def _checked(self, X: pd.DataFrame) -> Pipeline:
         # the line ratios are normalised by each row's own geometry, so any bearing is fair game
         return _checked(self, X, bearings=False)
 
@@ -292,21 +299,22 @@ class EnvelopeLineRule(ClassifierMixin, BaseEstimator):
     envelope analysis by hand would give, against which the learnt classifiers show what training adds.
     """
 
-    def __init__(self, threshold_db=7.0, band_hz=None, n_levels=6, tolerance=0.02, background=0.10):
+    def __init__(self, threshold_db: float = 7.0, band_hz: tuple[float, float] | None = None, n_levels: int = 6,
+                 tolerance: float = 0.02, background: float = 0.10) -> None:
         self.threshold_db = threshold_db
         self.band_hz = band_hz
         self.n_levels = n_levels
         self.tolerance = tolerance
         self.background = background
 
-    def fit(self, X=None, y=None):
+    def fit(self, X: pd.DataFrame | None = None, y: npt.ArrayLike | None = None) -> Self:
         """Nothing to learn: check the columns (if rows are given) and record the classes. Returns self."""
         if X is not None:
             check_rows(X, ROW_COLUMNS, type(self).__name__)
         self.classes_ = np.array(LINE_RULE_CLASSES, dtype=object)
         return self
 
-    def line_heights(self, X) -> np.ndarray:
+    def line_heights(self, X: pd.DataFrame) -> np.ndarray:
         """Height of each damaged part's line [dB], shape [rows, 3]: outer race, inner race, ball."""
         check_is_fitted(self, "classes_")
         features = EnvelopeFeatures(band_hz=self.band_hz, n_levels=self.n_levels, n_harmonics=1,
@@ -320,13 +328,13 @@ class EnvelopeLineRule(ClassifierMixin, BaseEstimator):
             out.append(carrier if sb is None else 0.5 * (carrier + F[:, sb]))
         return np.column_stack(out)
 
-    def decision_function(self, X) -> np.ndarray:
+    def decision_function(self, X: pd.DataFrame) -> np.ndarray:
         """Per row and class (``classes_`` order) a score [dB]: ``threshold_db`` for healthy, each part's line
         height for the others; :meth:`predict` is its argmax."""
         h = self.line_heights(X)
         return np.column_stack([np.full(len(h), float(self.threshold_db)), h])
 
-    def predict(self, X) -> np.ndarray:
+    def predict(self, X: pd.DataFrame) -> np.ndarray:
         """The part whose line stands highest, ``healthy`` where none reaches ``threshold_db``."""
         check_is_fitted(self, "classes_")
         return self.classes_[np.argmax(self.decision_function(X), axis=1)]
@@ -361,8 +369,9 @@ class EnvelopeRegressor(RegressorMixin, BaseEstimator):
     fewer than ``MIN_GROUP_ROWS`` training rows is served by a model of all rows.
     """
 
-    def __init__(self, band_hz=None, n_levels=6, n_harmonics=3, regressor=None, interval_alpha=0.1,
-                 random_state=0, progress=False, timing=True):
+    def __init__(self, band_hz: tuple[float, float] | None = None, n_levels: int = 6, n_harmonics: int = 3,
+                 regressor: Any = None, interval_alpha: float | None = 0.1, random_state: int = 0,
+                 progress: bool = False, timing: bool = True) -> None:
         self.band_hz = band_hz
         self.n_levels = n_levels
         self.n_harmonics = n_harmonics
@@ -372,7 +381,7 @@ class EnvelopeRegressor(RegressorMixin, BaseEstimator):
         self.progress = progress
         self.timing = timing
 
-    def fit(self, X, y):
+    def fit(self, X: pd.DataFrame, y: npt.ArrayLike) -> Self:
         """Fit on rows ``X`` (shard schema) and defect lengths ``y`` [mm]. Returns self."""
         y = np.asarray(y, dtype=float)
         if not np.all(y > 0):
@@ -416,15 +425,15 @@ class EnvelopeRegressor(RegressorMixin, BaseEstimator):
                 t[groups == g] += model.predict(Z[groups == g])
         return t, groups
 
-    def predict(self, X) -> np.ndarray:
+    def predict(self, X: pd.DataFrame) -> np.ndarray:
         """Predicted defect length [mm] of each row."""
         return np.exp(self._log_predict(X)[0])
 
-    def _checked(self, X) -> Pipeline:
+    def _checked(self, X: pd.DataFrame) -> Pipeline:
         # lengths are learnt relative to the training bearings' balls: another geometry would be extrapolation
         return _checked(self, X, bearings=True)
 
-    def predict_interval(self, X, alpha=None) -> np.ndarray:
+    def predict_interval(self, X: pd.DataFrame, alpha: float | None = None) -> np.ndarray:
         """Prediction interval [mm], shape [rows, 2], of coverage 1 - alpha (see Notes).
 
         ``alpha`` (None: ``interval_alpha``) must be the one the model was fitted with.
@@ -432,7 +441,8 @@ class EnvelopeRegressor(RegressorMixin, BaseEstimator):
         check_is_fitted(self, "pipeline_")
         if not self.interval_halfwidth_:
             raise ValueError("interval_alpha=None: refit with interval_alpha in (0, 1) for prediction intervals")
-        if alpha is not None and not np.isclose(alpha, self.interval_alpha):
+        fitted = self.interval_alpha
+        if alpha is not None and (fitted is None or not np.isclose(alpha, fitted)):
             raise ValueError(f"alpha={alpha!r} differs from the fitted interval_alpha={self.interval_alpha!r}; "
                              "set_params(interval_alpha=...) and refit")
         t, groups = self._log_predict(X)

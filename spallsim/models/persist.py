@@ -21,6 +21,7 @@ import secrets
 import shutil
 import tempfile
 from pathlib import Path
+from typing import Any
 
 from spallsim import __version__
 from spallsim._validate import check_output_folder
@@ -46,7 +47,8 @@ class ModelFileError(ValueError):
     """A model folder that is missing, foreign, tampered with or from an incompatible version."""
 
 
-def save(estimator, model_dir, *, metadata: dict | None = None, overwrite: bool = False) -> Path:
+def save(estimator: Any, model_dir: str | os.PathLike[str], *, metadata: dict | None = None,
+         overwrite: bool = False) -> Path:
     """Write a fitted estimator and its metadata to ``model_dir`` (atomically: all or nothing).
 
     Parameters
@@ -82,7 +84,7 @@ def save(estimator, model_dir, *, metadata: dict | None = None, overwrite: bool 
     return out
 
 
-def check_model_dir(model_dir, overwrite: bool = False) -> Path:
+def check_model_dir(model_dir: str | os.PathLike[str], overwrite: bool = False) -> Path:
     """Refuse, before any work, a model folder :func:`save` could not create or must not replace.
 
     Parameters
@@ -165,7 +167,7 @@ def _meta_digest(meta: dict) -> str:
     return hashlib.sha256(canonical.encode("utf-8")).hexdigest()
 
 
-def read_metadata(model_dir) -> dict:
+def read_metadata(model_dir: str | os.PathLike[str]) -> dict:
     """``model.json`` of a model folder, after checking its format and every file's checksum."""
     root = Path(model_dir)
     path = root / META
@@ -193,7 +195,7 @@ def read_metadata(model_dir) -> dict:
     return meta
 
 
-def load(model_dir):
+def load(model_dir: str | os.PathLike[str]) -> Any:
     """The fitted estimator saved in ``model_dir``; no code from the folder is executed.
 
     Parameters

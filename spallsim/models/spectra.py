@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from spallsim._validate import check_positive
 
@@ -73,7 +74,7 @@ def _complex_envelope_kurtosis(spec: np.ndarray) -> float:
 MIN_POWER_RATIO = 1e-2
 
 
-def fast_kurtogram(x, fs_hz: float, n_levels: int = 6) -> Kurtogram:
+def fast_kurtogram(x: npt.ArrayLike, fs_hz: float, n_levels: int = 6) -> Kurtogram:
     """Fast kurtogram (Antoni 2007) of ``x``: the spectral kurtosis over a 1/3-binary tree of bands.
 
     Parameters
@@ -125,14 +126,16 @@ def fast_kurtogram(x, fs_hz: float, n_levels: int = 6) -> Kurtogram:
                 K[i, j] = _complex_envelope_kurtosis(X[edges[j]:edges[j + 1]])
     if np.all(np.isnan(K)):
         raise ValueError(f"x has {x.size} samples; too few for a kurtogram (need >= {2 * _MIN_BAND_SAMPLES})")
-    i, j = np.unravel_index(np.nanargmax(K), K.shape)
+    best = np.unravel_index(np.nanargmax(K), K.shape)
+    i, j = int(best[0]), int(best[1])
     level, n_bands = tree[i]
     width = fs_hz / 2 / n_bands
     return Kurtogram(centre_hz=(j + 0.5) * width, bandwidth_hz=width, level=level, kurtosis=K,
                      levels=np.array([lv for lv, _ in tree]), fs_hz=float(fs_hz))
 
 
-def squared_envelope_spectrum(x, fs_hz: float, band_hz=None, n_levels: int = 6):
+def squared_envelope_spectrum(x: npt.ArrayLike, fs_hz: float, band_hz: tuple[float, float] | None = None,
+                              n_levels: int = 6) -> tuple[np.ndarray, np.ndarray]:
     """Squared envelope spectrum of ``x`` in a band [Hz]: (frequencies [Hz], amplitude).
 
     Parameters
@@ -170,7 +173,7 @@ def squared_envelope_spectrum(x, fs_hz: float, band_hz=None, n_levels: int = 6):
     return np.fft.rfftfreq(x.size, 1.0 / fs_hz), 2.0 * np.abs(np.fft.rfft(e - e.mean())) / x.size
 
 
-def squared_envelope(x, fs_hz: float, band_hz) -> np.ndarray:
+def squared_envelope(x: npt.ArrayLike, fs_hz: float, band_hz: tuple[float, float]) -> np.ndarray:
     """Squared envelope e(t) = |a(t)|^2 of ``x`` ideally band-passed to ``band_hz`` [u^2], one value per sample.
 
     Parameters
@@ -199,8 +202,9 @@ def squared_envelope(x, fs_hz: float, band_hz) -> np.ndarray:
     return np.abs(np.fft.ifft(A)) ** 2
 
 
-def order_spectrum(x, fs_hz: float, rpm: float, band_hz=None, max_order: float = 20.0, resolution: float = 0.01,
-                   n_levels: int = 6):
+def order_spectrum(x: npt.ArrayLike, fs_hz: float, rpm: float, band_hz: tuple[float, float] | None = None,
+                   max_order: float = 20.0, resolution: float = 0.01,
+                   n_levels: int = 6) -> tuple[np.ndarray, np.ndarray]:
     """Squared envelope spectrum on a grid of shaft orders f / f_r, so that spectra at different speeds pool.
 
     Parameters
@@ -244,7 +248,8 @@ def order_spectrum(x, fs_hz: float, rpm: float, band_hz=None, max_order: float =
     return orders, out
 
 
-def line_to_background_db(f_hz, ses, centre_hz: float, half_width_hz: float, background: float = 0.10) -> float:
+def line_to_background_db(f_hz: np.ndarray, ses: np.ndarray, centre_hz: float, half_width_hz: float,
+                          background: float = 0.10) -> float:
     """Height of a spectral line over the local background [dB].
 
     Parameters

@@ -31,8 +31,10 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy.interpolate import RegularGridInterpolator
 from scipy.optimize import brentq
 
@@ -82,7 +84,8 @@ def contact_speed_m_s(rpm, pitch_diameter_mm, ball_diameter_mm):
     return np.asarray(rpm, dtype=float) / 60.0 * math.pi * (dp * dp - db * db) / (2.0 * dp) * 1e-3
 
 
-def eq17_length_mm(t_i_samples, rpm, pitch_diameter_mm, ball_diameter_mm, fs_hz):
+def eq17_length_mm(t_i_samples: npt.ArrayLike, rpm: float, pitch_diameter_mm: float, ball_diameter_mm: float,
+                   fs_hz: float) -> Any:
     """Defect length from the entry-to-impact time, paper eq. 17 [mm].
 
     Parameters
@@ -114,7 +117,8 @@ def eq17_length_mm(t_i_samples, rpm, pitch_diameter_mm, ball_diameter_mm, fs_hz)
     return np.asarray(t_i_samples) * math.pi * fr * (dp * dp - db * db) / (dp * check_positive("fs_hz", fs_hz))
 
 
-def defect_length_from_events(t_entry, t_exit_impact, bearing, rpm):
+def defect_length_from_events(t_entry: npt.ArrayLike, t_exit_impact: npt.ArrayLike, bearing: Bearing,
+                              rpm: float) -> Any:
     """Eq. 17 applied to ground-truth event times [mm].
 
     Parameters
@@ -244,7 +248,7 @@ def ball_path(bearing, rpm, load_n, dynamics=None) -> BallPath:
                     flight_curvature_per_m=(rho0 * w * w + dyn.gravity_m_s2) / (bearing.r_outer_m * w) ** 2)
 
 
-def floor_length_mm(bearing, load_n, dynamics=None) -> float:
+def floor_length_mm(bearing: Bearing, load_n: float, dynamics: Dynamics | None = None) -> float:
     """Longest defect with no impact delay: the ball touches the exit corner as it enters [mm].
 
     Notes
@@ -270,7 +274,8 @@ def liftoff_length_mm(bearing, load_n, dynamics=None) -> float:
     return 2e3 * math.sqrt(_corner_m(bearing) * static_deflections_m(bearing, load_n, dynamics)[1])
 
 
-def break_length_mm(bearing, rpm, load_n, depth_mm, dynamics=None) -> float:
+def break_length_mm(bearing: Bearing, rpm: float, load_n: float, depth_mm: float,
+                    dynamics: Dynamics | None = None) -> float:
     """Shortest defect whose bottom the flying ball strikes before the exit corner [mm].
 
     Notes
@@ -523,7 +528,8 @@ def impact_fraction(length_mm, rpm, load_n, depth_mm, bearing, basis="events", d
     return timing_calibration(bearing, dynamics).fraction(length_mm, rpm, load_n, depth_mm, basis)
 
 
-def corrected_length_mm(t_i_s, rpm, load_n, depth_mm, bearing, basis="events", dynamics=None):
+def corrected_length_mm(t_i_s: npt.ArrayLike, rpm: npt.ArrayLike, load_n: npt.ArrayLike, depth_mm: npt.ArrayLike,
+                        bearing: Bearing, basis: str = "events", dynamics: Dynamics | None = None) -> Any:
     """Defect length from the entry-to-impact time with the engine's impact position [mm].
 
     Parameters
@@ -715,8 +721,10 @@ def _impact_time(avg: np.ndarray, fs_hz: float, hf_band_hz, t_entry: float, lead
     return float(k), snr
 
 
-def detect_pass_timing(signal, fs_hz, bpfo_hz, lf_band_hz=None, hf_band_hz=None, max_slip=0.05, min_passes=3,
-                       impact_snr=5.0, min_coherence=0.2, upsample=4) -> PassTiming:
+def detect_pass_timing(signal: npt.ArrayLike, fs_hz: float, bpfo_hz: float,
+                       lf_band_hz: tuple[float, float] | None = None, hf_band_hz: tuple[float, float] | None = None,
+                       max_slip: float = 0.05, min_passes: int = 3,
+                       impact_snr: float = 5.0, min_coherence: float = 0.2, upsample: int = 4) -> PassTiming:
     """Detect the ball passes in a window and time the averaged pass's entry and exit impact.
 
     Parameters

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+from typing import Self
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils.validation import check_is_fitted
@@ -56,8 +58,10 @@ class TimingRuleEstimator(RegressorMixin, BaseEstimator):
         needs them (the load sets the floor and the rolling-over regime; the depth matters beyond the break).
     """
 
-    def __init__(self, correction="none", lf_band_hz=None, hf_band_hz=None, max_slip=0.05, min_passes=3,
-                 impact_snr=5.0, min_coherence=0.2, upsample=4, default_load_n=1000.0, default_depth_mm=0.25):
+    def __init__(self, correction: str = "none", lf_band_hz: tuple[float, float] | None = None,
+                 hf_band_hz: tuple[float, float] | None = None, max_slip: float = 0.05, min_passes: int = 3,
+                 impact_snr: float = 5.0, min_coherence: float = 0.2, upsample: int = 4,
+                 default_load_n: float = 1000.0, default_depth_mm: float = 0.25) -> None:
         self.correction = correction
         self.lf_band_hz = lf_band_hz
         self.hf_band_hz = hf_band_hz
@@ -69,7 +73,7 @@ class TimingRuleEstimator(RegressorMixin, BaseEstimator):
         self.default_load_n = default_load_n
         self.default_depth_mm = default_depth_mm
 
-    def fit(self, X=None, y=None):
+    def fit(self, X: pd.DataFrame | None = None, y: npt.ArrayLike | None = None) -> Self:
         """Check the parameters (and X's columns if given); nothing is learnt. Returns self."""
         check_choice("correction", self.correction, CORRECTIONS)
         check_range("max_slip", self.max_slip, 0.0, 0.5)
@@ -84,12 +88,12 @@ class TimingRuleEstimator(RegressorMixin, BaseEstimator):
         self.is_fitted_ = True
         return self
 
-    def detect(self, X) -> list[PassTiming]:
+    def detect(self, X: pd.DataFrame) -> list[PassTiming]:
         """:func:`detect_pass_timing` of every row (times [s] from the window's start)."""
         self._check(X)
         return [self._detect(r) for r in X.itertuples(index=False)]
 
-    def transform(self, X) -> pd.DataFrame:
+    def transform(self, X: pd.DataFrame) -> pd.DataFrame:
         """Per row: ``pass_rate_hz``, ``n_passes``, ``t_i_s``, ``impact_snr``, ``coherence``, ``rpm_effective``."""
         self._check(X)
         rows = []
@@ -100,11 +104,11 @@ class TimingRuleEstimator(RegressorMixin, BaseEstimator):
                          "rpm_effective": _effective_rpm(r, p.pass_rate_hz)})
         return pd.DataFrame(rows, index=X.index)
 
-    def predict(self, X) -> np.ndarray:
+    def predict(self, X: pd.DataFrame) -> np.ndarray:
         """Defect length per row [mm]; NaN where no impact was detected."""
         return self.lengths(X, self.transform(X))
 
-    def lengths(self, X, timing: pd.DataFrame) -> np.ndarray:
+    def lengths(self, X: pd.DataFrame, timing: pd.DataFrame) -> np.ndarray:
         """Defect length per row [mm] from its :meth:`transform` output (the detection is the costly part)."""
         self._check(X)
         out = np.full(len(X), np.nan)
@@ -113,7 +117,7 @@ class TimingRuleEstimator(RegressorMixin, BaseEstimator):
                 out[i] = self._length(r, t.t_i_s, t.rpm_effective)
         return out
 
-    def _check(self, X) -> None:
+    def _check(self, X: pd.DataFrame) -> None:
         check_is_fitted(self, "is_fitted_")
         check_choice("correction", self.correction, CORRECTIONS)  # set_params after fit is not checked by fit
         check_rows(X, REQUIRED_COLUMNS, "TimingRuleEstimator")
