@@ -19,7 +19,7 @@ from spallsim.bench import cli as bench_cli
 from spallsim.datasets.cwru import DEFAULT_DIR
 
 HAVE_CWRU = (DEFAULT_DIR / "normal_0_97.mat").is_file()
-TASKS = ["detect", "fault-type", "size", "events"] + (["sim2real"] if HAVE_CWRU else [])
+TASKS = ["detect", "fault-type", "size", "events"] + (["sim2real", "sim2real-type"] if HAVE_CWRU else [])
 
 
 def bench(argv) -> list[str]:
@@ -47,7 +47,7 @@ def perfect(task) -> pd.DataFrame:
     if task.name == "detect":
         pred["fault"] = truth["fault"]
         pred["score"] = (truth["fault"] != "healthy").astype(float)
-    elif task.name == "fault-type":
+    elif task.name in ("fault-type", "sim2real-type"):
         pred["fault"] = truth["fault"]
     elif task.name == "size":
         pred["defect_length_mm"] = truth["defect_length_mm"]
@@ -64,7 +64,7 @@ def perfect(task) -> pd.DataFrame:
 def test_list_shows_every_task_available():
     lines = bench(["list"])
     text = "\n".join(lines)
-    for name in ("detect", "fault-type", "size", "events", "sim2real"):
+    for name in ("detect", "fault-type", "size", "events", "sim2real", "sim2real-type"):
         assert f"| {name} |" in text
     assert "NOT YET AVAILABLE" not in text
     assert "560 windows of 0.5 s (320 train, 240 test)" in text
@@ -241,7 +241,8 @@ def test_perfect_predictions_score_perfectly():
         m = scoring.score(task, perfect(task))["metrics"]
         expected = {"detect": {"macro_f1": 1.0, "auroc": 1.0}, "fault-type": {"macro_f1": 1.0, "accuracy": 1.0},
                     "size": {"mae_mm": 0.0, "coverage": 1.0},
-                    "events": {"f1": 1.0, "median_abs_error_ms": 0.0}, "sim2real": {"auroc_mean": 1.0}}[name]
+                    "events": {"f1": 1.0, "median_abs_error_ms": 0.0}, "sim2real": {"auroc_mean": 1.0},
+                    "sim2real-type": {"macro_f1": 1.0, "accuracy": 1.0}}[name]
         assert {k: m[k] for k in expected} == pytest.approx(expected)
 
 
@@ -288,6 +289,27 @@ def test_fault_type_scores_macro_f1_over_four_classes_with_the_confusion_matrix(
     assert [line.split(" ")[1] for line in lines[4:]] == list(baselines.BASELINES["fault-type"])
     text = write_report(task, scores, tmp_path / "report", title="mine").read_text()
     assert "## confusion" in text and "| inner_race | 0 | 0 | 0 |" in text and "## per class" in text
+
+
+@pytest.mark.skipif(not HAVE_CWRU, reason="needs the CWRU recordings")
+def test_sim2real_type_scores_the_ten_records_each_by_its_own_class():
+    task = load_task("sim2real-type")
+    truth = manifest.truth_frame(task)
+    assert sorted(truth["record"].unique()) == sorted([task.real["healthy"], *task.real["records"]])
+    assert set(truth["fault"]) == set(scoring.FAULT_TYPE_CLASSES)
+    pred = perfect(task)
+    ball = (truth["fault"] == "ball").to_numpy()
+    pred.loc[ball, "fault"] = "healthy"  # every ball window missed
+    scores = scoring.score(task, pred)
+    n_ball, n_healthy = int(ball.sum()), int((truth["fault"] == "healthy").sum())
+    assert scores["metrics"]["f1_ball"] == 0.0
+    assert scores["metrics"]["f1_healthy"] == pytest.approx(2 * n_healthy / (2 * n_healthy + n_ball))
+    per_record = {r["record"]: r for r in scores["details"]["per_record"]}
+    assert sum(r["windows"] for r in per_record.values()) == len(truth)
+    for record in (122, 189, 226):
+        assert per_record[record]["accuracy"] == 0.0
+        assert per_record[record]["pred healthy"] == per_record[record]["windows"]
+    assert per_record[238]["accuracy"] == 1.0 and per_record[238]["fault"] == "outer_race"
 
 
 def test_cli_scores_a_csv_file_and_writes_the_report(tmp_path):
@@ -346,7 +368,7 @@ def test_evaluate_fits_on_training_rows_and_hides_the_labels(prepared):
 def test_stored_baselines_cover_every_task_and_rescore_to_their_numbers():
     stored = baselines.stored_baselines()
     for version in ("full", "small"):
-        for name in ("detect", "fault-type", "size", "events", "sim2real"):
+        for name in ("detect", "fault-type", "size", "events", "sim2real", "sim2real-type"):
             results = stored[version][name]
             assert results["_task_hash"] == baselines.task_hash(name), f"{name}: task changed, rerun baselines"
             assert set(results) - {"_task_hash", "_data_digest", "_prepare_seconds"} == set(baselines.BASELINES[name])

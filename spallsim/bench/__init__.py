@@ -2,8 +2,8 @@
 same way for everyone.
 
 Each task (:func:`load_task`; ``spallsim/bench/<version>/<task>.toml``) is a frozen corpus spec per part (train,
-test), a split design, a metric and stored baseline scores: ``detect``, ``fault-type``, ``size``, ``events``
-and ``sim2real``. :func:`prepare` generates a task's corpus and verifies it against the
+test), a split design, a metric and stored baseline scores: ``detect``, ``fault-type``, ``size``, ``events``,
+``sim2real`` and ``sim2real-type``. :func:`prepare` generates a task's corpus and verifies it against the
 frozen manifest shipped in the package (:mod:`spallsim.bench.manifest` documents the tolerance);
 :func:`load_split` reads it; :func:`score` scores a predictions file, :func:`evaluate` any scikit-learn
 estimator; :func:`run_baselines` recomputes the stored baseline scores.

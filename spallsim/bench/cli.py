@@ -24,7 +24,7 @@ def add_parser(subparsers) -> None:
     prep.add_argument("--out", type=Path, required=True, help="task folder (train/ and test/ corpora)")
     prep.add_argument("--workers", type=int, help="generation workers (default: all cores)")
     prep.add_argument("--overwrite", action="store_true", help="replace whatever the folder holds")
-    prep.add_argument("--cwru", type=Path, help="CWRU recordings for sim2real (default shared/data/cwru)")
+    prep.add_argument("--cwru", type=Path, help="CWRU recordings for the sim2real tasks (default shared/data/cwru)")
     prep.add_argument("--no-progress", action="store_true", help="no progress bars")
     sc = sub.add_parser("score", help="score a predictions file against the stored baselines")
     sc.add_argument("task", help=", ".join(TASK_NAMES))
@@ -44,7 +44,7 @@ def add_parser(subparsers) -> None:
     fr.add_argument("task", help=", ".join(TASK_NAMES))
     fr.add_argument("--out", type=Path, required=True, help="task folder to generate into")
     fr.add_argument("--workers", type=int, help="generation workers (default: all cores)")
-    fr.add_argument("--cwru", type=Path, help="CWRU recordings for sim2real")
+    fr.add_argument("--cwru", type=Path, help="CWRU recordings for the sim2real tasks")
     fr.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 

@@ -36,8 +36,8 @@ def prepare(task, out_dir, *, workers: int | None = None, progress: bool = True,
     Parameters
     ----------
     task : str or Task
-        A task name (``detect``, ``fault-type``, ``size``, ``events``, ``sim2real``) or a :class:`Task` (e.g. a
-        smaller version from ``load_task(name, n_samples=...)``).
+        A task name (:data:`~spallsim.bench.tasks.TASK_NAMES`) or a :class:`Task` (e.g. a smaller version from
+        ``load_task(name, n_samples=...)``).
     out_dir : str or os.PathLike
         Task folder: ``train/`` and ``test/`` corpora and ``task.json``. An interrupted run is completed; a folder
         holding another task (or another size of it) is refused unless ``overwrite``.
@@ -248,13 +248,13 @@ def real_test_rows(task: Task, cwru_dir=None) -> pd.DataFrame:
 
     folder = Path(cwru_dir) if cwru_dir is not None else DEFAULT_DIR
     if not folder.is_dir():
-        raise ValueError(f"cwru_dir={str(folder)!r} is not a folder; sim2real needs the CWRU recordings")
+        raise ValueError(f"cwru_dir={str(folder)!r} is not a folder; {task.name} needs the CWRU recordings")
     records = [task.real["healthy"], *task.real["records"]]
     rows = cwru_windows(folder, task.window_s, task.fs_hz)
     rows = rows[rows["record"].isin(records)].reset_index(drop=True)
     missing = sorted(set(records) - set(rows["record"]))
     if missing:
-        raise ValueError(f"cwru_dir={str(folder)!r} lacks the records {missing}; sim2real needs {records}")
+        raise ValueError(f"cwru_dir={str(folder)!r} lacks the records {missing}; {task.name} needs {records}")
     index = rows.groupby("record").cumcount().to_numpy()
     rows.insert(0, "sample_id", rows["record"].to_numpy(np.int64) * RECORD_STRIDE + index)
     rows.insert(1, "split", "test")
