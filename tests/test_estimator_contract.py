@@ -200,18 +200,8 @@ def _unfitted_cases():
         except pytest.skip.Exception:
             cases.append(pytest.param(name, "predict", marks=pytest.mark.skip(reason="torch not installed")))
             continue
-        for m in METHODS:
-            if hasattr(est, m):
-                marks = ()
-                if (name, m) in KNOWN_UNFITTED:
-                    marks = pytest.mark.xfail(raises=AttributeError, strict=True, reason=KNOWN_UNFITTED[(name, m)])
-                cases.append(pytest.param(name, m, marks=marks))
+        cases += [pytest.param(name, m) for m in METHODS if hasattr(est, m)]
     return cases
-
-
-# cnn.py is not ours to change here: its classifier's predict reads classes_ before it checks the fit
-KNOWN_UNFITTED = {("CNNClassifier", "predict"): "CNNClassifier.predict indexes classes_ before _outputs checks "
-                  "the fit: AttributeError instead of NotFittedError"}
 
 
 @pytest.mark.parametrize(("name", "method"), _unfitted_cases())

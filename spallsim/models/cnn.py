@@ -606,7 +606,8 @@ class CNNClassifier(ClassifierMixin, _CNNBase):
 
     def predict(self, X) -> np.ndarray:
         """Predicted label of each row."""
-        return self.classes_[np.argmax(self._outputs(X), axis=1)]
+        outputs = self._outputs(X)  # first: NotFittedError before classes_ is looked up
+        return self.classes_[np.argmax(outputs, axis=1)]
 
     def _start(self, y=None, classes=None) -> None:
         if y is None and classes is None:
