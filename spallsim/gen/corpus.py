@@ -16,6 +16,7 @@ import os
 import time
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numba
 import numpy as np
@@ -116,8 +117,9 @@ def _row_defects(row) -> tuple:
     for prefix, kind in specs:
         profile = _profile(_row_value(row, prefix + "profile", "rectangular"),
                            _row_value(row, prefix + "edge_fraction"))
-        args = dict(length_mm=float(row[prefix + "length_mm"]), depth_mm=float(row[prefix + "depth_mm"]),
-                    angle_deg=float(row[prefix + "angle_deg"]), profile=profile)
+        args: dict[str, Any] = dict(length_mm=float(row[prefix + "length_mm"]),
+                                    depth_mm=float(row[prefix + "depth_mm"]),
+                                    angle_deg=float(row[prefix + "angle_deg"]), profile=profile)
         if kind == "ball":
             args["ball"] = int(row["defect_ball"])
         out.append(DEFECT_KINDS[kind](**args))
@@ -169,7 +171,8 @@ def simulate_rows(rows: pd.DataFrame, bearings, sensor_names, with_clean: bool, 
     results = simulate_batch(cases, duration_s, fs_hz)
     out = []
     for r, rng, case, res in zip(records, rngs, cases, results, strict=True):
-        params = sensor.SensorParams(**{k: float(r[k]) for k in sensor_names})
+        values: dict[str, Any] = {k: float(r[k]) for k in sensor_names}
+        params = sensor.SensorParams(**values)
         shaft_hz = case.bearing.fault_frequencies(mean_rpm(case, duration_s)).shaft_hz
         signal, _ = sensor.measure(res.acceleration, fs_hz, shaft_hz, params, rng, background)
         row = shard_row(res, signal, duration_s, params, sensor_names, sample_id=int(r["sample_id"]),
@@ -318,7 +321,7 @@ def _write_table(table, out_dir: str, relpath: str) -> str:
     only, small row groups for random access, page checksums (so that ``--resume`` detects a damaged page of
     a killed run's shard before any manifest exists). Returns the content checksum of the written file."""
     floats, strings = _float_leaves(table.schema)
-    options = dict(use_byte_stream_split=floats, use_dictionary=strings, row_group_size=ROW_GROUP_ROWS,
+    options: dict[str, Any] = dict(use_byte_stream_split=floats, use_dictionary=strings, row_group_size=ROW_GROUP_ROWS,
                    write_page_checksum=True)
     if "://" in out_dir:  # a cluster's shared store: through a pyarrow filesystem
         from pyarrow import fs
@@ -380,12 +383,13 @@ def _execute(args, workers: int, scheduler: str):
         with ThreadPoolExecutor(workers) as pool:
             yield from (f.result() for f in as_completed([pool.submit(_write_shard, *a) for a in args]))
         return
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, LocalCluster
+    from distributed import as_completed as dask_completed
 
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True) if scheduler == "dask" else None
     with Client(cluster if cluster is not None else scheduler) as client:
         futures = [client.submit(_write_shard, *a, pure=False) for a in args]
-        yield from (f.result() for f in as_completed(futures))
+        yield from (f.result() for f in dask_completed(futures))
     if cluster is not None:
         cluster.close()
 
@@ -441,8 +445,8 @@ def generate(spec: CorpusSpec, out_dir: str | os.PathLike[str], *, workers: int 
     t0 = time.perf_counter()
     results = _run(todo, spec_toml, str(out), with_clean, background_path, workers=workers, scheduler=scheduler,
                    progress=progress, total=len(plan), already=sum(n for n, _ in done.values()))
-    shards = {**done, **{rel: (n, c) for rel, n, c in results}}
-    shards = {rel: (n, c, (out / rel).stat().st_size) for rel, (n, c) in shards.items()}
+    written = {**done, **{rel: (n, c) for rel, n, c in results}}
+    shards = {rel: (n, c, (out / rel).stat().st_size) for rel, (n, c) in written.items()}
     manifest = _manifest(spec, spec_toml, tasks, shards, with_clean, background_path, time.perf_counter() - t0)
     write_text_atomic(out / "README.md", dataset_card(spec, manifest, plan))
     write_text_atomic(out / "manifest.json", json.dumps(manifest, indent=1))

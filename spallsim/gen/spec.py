@@ -771,7 +771,7 @@ class CorpusSpec(_Model):
 
     # --- use ---------------------------------------------------------------------------------------------------
 
-    def __init__(self, **data):
+    def __init__(self, **data: Any) -> None:
         """Keyword construction, refused like :meth:`from_dict` (one ValueError line per bad field)."""
         try:
             super().__init__(**data)
@@ -802,7 +802,7 @@ class CorpusSpec(_Model):
         seqs = (np.random.SeedSequence(self.root_seed, spawn_key=(int(i), _SECOND_STREAM)) for i in ids)
         return np.array([np.random.default_rng(q).random(k) for q in seqs]).reshape(len(ids), k)
 
-    def plan(self, sample_ids=None) -> pd.DataFrame:
+    def plan(self, sample_ids: Iterable[int] | None = None) -> pd.DataFrame:
         """The sampling plan: one row per sample with its seed, split, class and parameters.
 
         Parameters
