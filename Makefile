@@ -37,8 +37,10 @@ demo: $(STAMP)
 	  || exit 1; \
 	done
 
+# ruff on everything; mypy on the typed modules listed in pyproject.toml ([tool.mypy] files)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check spallsim tests bench scripts
+	$(VENV)/bin/mypy
 
 test: $(STAMP) lint
 	$(PY) -m pytest -q
