@@ -167,7 +167,8 @@ def _plan_column(key: str) -> str:
 
 def _randomised_keys(s) -> dict:
     """``section.key`` -> distribution of every key of the spec that is drawn, not fixed."""
-    out = {f"defect.{k}": getattr(s.defect, k) for k in type(s.defect).model_fields}
+    out = {"bearings.ball_diameter_variation_um": s.bearings.ball_diameter_variation_um}
+    out |= {f"defect.{k}": getattr(s.defect, k) for k in type(s.defect).model_fields}
     out |= {f"operating.{k}": getattr(s.operating, k) for k in type(s.operating).model_fields}
     out |= {f"sensor.{k}": v for k, v in s.sensor.items()}
     return {k: v for k, v in out.items() if not isinstance(v, (Fixed, FixedName))}
