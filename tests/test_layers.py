@@ -23,18 +23,13 @@ LAYERS = (
     ("L2", "datasets", ("spallsim.datasets", "spallsim.datasets.*")),
     ("L3", "plotting", ("spallsim.plotting",)),
     ("L4", "models", ("spallsim.models", "spallsim.models.*")),
-    ("L5", "command modules", ("spallsim.reproduce", "spallsim.inspect")),
-    ("L6", "bench", ("spallsim.bench", "spallsim.bench.*")),
-    ("L7", "cli", ("spallsim.cli",)),
+    ("L5", "bench", ("spallsim.bench", "spallsim.bench.*")),
+    ("L6", "commands", ("spallsim.reproduce", "spallsim.inspect", "spallsim.cli")),
 )
 #: Third-party modules only one spallsim module may import.
 ONLY_FROM = {"matplotlib": "spallsim.plotting"}
 #: Imports allowed although they break a rule, each (importer, imported).
-KNOWN_EXCEPTIONS = {
-    # to be removed: bench's baselines and report import each other (spallsim/bench is being reworked)
-    ("spallsim.bench.baselines", "spallsim.bench.report"),
-    ("spallsim.bench.report", "spallsim.bench.baselines"),
-}
+KNOWN_EXCEPTIONS: set[tuple[str, str]] = set()
 
 
 def layer_of(module: str) -> int | None:
@@ -168,13 +163,13 @@ def test_every_import_follows_the_layer_order():
     # `from . import x` in a package's __init__, and a plain `import a.b`
     ({"spallsim/datasets/_probe/__init__.py": "from . import x\nimport spallsim.bench.tasks\n",
       "spallsim/datasets/_probe/x.py": ""},
-     "spallsim/datasets/_probe/__init__.py:2 imports spallsim.bench.tasks (layer L6 above L2: bench above datasets)"),
+     "spallsim/datasets/_probe/__init__.py:2 imports spallsim.bench.tasks (layer L5 above L2: bench above datasets)"),
     # a name from a package (its __init__)
     ({"spallsim/_probe.py": "\nfrom spallsim.gen import Bearing\n"},
      "spallsim/_probe.py:2 imports spallsim.gen (layer L1 above L0: gen above private helpers)"),
     # importlib with a fixed module name
     ({"spallsim/models/_probe.py": "import importlib\nm = importlib.import_module('spallsim.cli')\n"},
-     "spallsim/models/_probe.py:2 imports spallsim.cli (layer L7 above L4: cli above models)"),
+     "spallsim/models/_probe.py:2 imports spallsim.cli (layer L6 above L4: commands above models)"),
     # matplotlib outside plotting.py
     ({"spallsim/models/_probe.py": "def f():\n    from matplotlib.ticker import NullFormatter\n"},
      "spallsim/models/_probe.py:2 imports matplotlib (only spallsim/plotting.py may)"),
@@ -193,8 +188,7 @@ def test_the_checker_catches_a_violation(added, expected):
     assert not any(p.startswith(expected) for p in violations(sources))
 
 
-def test_a_stale_known_exception_is_reported():
-    sources = package_sources()
-    sources["spallsim/bench/report.py"] = ""
-    assert any(p.startswith("known exception spallsim.bench.baselines -> spallsim.bench.report no longer occurs")
-               for p in violations(sources))
+def test_a_stale_known_exception_is_reported(monkeypatch):
+    monkeypatch.setattr(__import__(__name__), "KNOWN_EXCEPTIONS", {("spallsim.gen.spec", "spallsim.cli")})
+    assert any(p.startswith("known exception spallsim.gen.spec -> spallsim.cli no longer occurs")
+               for p in violations(package_sources()))

@@ -41,7 +41,7 @@ from sklearn.base import BaseEstimator, RegressorMixin, clone
 from spallsim import __version__
 from spallsim._threads import pinned_threads
 from spallsim.bench import corpus, scoring
-from spallsim.bench.tasks import TASK_NAMES, VERSION, Task, load_task
+from spallsim.bench.tasks import BASELINES, TASK_NAMES, VERSION, Task, baselines_path, load_task, stored_baselines
 from spallsim.datasets import write_text_atomic
 
 #: Columns of a test row an estimator may read (shard schema; real rows have the same).
@@ -51,10 +51,6 @@ INPUT_COLUMNS = ("sample_id", "signal", "fs_hz", "duration_s", "rpm", "load_n", 
 #: The label each task's estimator is fitted on.
 TARGETS = {"detect": "fault", "fault-type": "fault", "size": "defect_length_mm", "events": "events",
            "sim2real": "fault", "sim2real-type": "fault"}
-#: Baselines per task, in leaderboard order.
-BASELINES = {"detect": ("envelope", "cnn"), "fault-type": ("envelope", "cnn", "lines"),
-             "size": ("envelope", "cnn", "timing"), "events": ("timing",), "sim2real": ("envelope", "cnn", "bpfo"),
-             "sim2real-type": ("envelope", "cnn", "lines")}
 #: Windows per part of the small version that the tests recompute.
 SMALL_N_SAMPLES = {"train": 40, "test": 16}
 #: Where :func:`evaluate` prepares a task when given no folder: ``$SPALLSIM_BENCH_DIR`` or ``~/.cache/spallsim``.
@@ -272,19 +268,6 @@ def _size_key(task: Task) -> str:
 # --------------------------------------------------------------------------------------------------------------
 # Recomputing and storing the baseline scores
 # --------------------------------------------------------------------------------------------------------------
-
-def baselines_path(version: str = VERSION) -> Path:
-    """The package's stored baseline scores of ``version``."""
-    import importlib.resources
-
-    return Path(str(importlib.resources.files("spallsim.bench").joinpath(version, "baselines.json")))
-
-
-def stored_baselines(version: str = VERSION) -> dict:
-    """The stored baseline scores (empty ``full`` and ``small`` if none are stored yet)."""
-    path = baselines_path(version)
-    return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {"full": {}, "small": {}}
-
 
 def task_hash(task) -> str:
     """SHA-256 of a task's file and frozen manifest: stored scores belong to exactly these."""

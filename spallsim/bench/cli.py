@@ -98,10 +98,10 @@ def _score(args) -> list[str]:
     task = load_task(args.task)
     task.check_available()
     if args.out is not None:
-        from spallsim import reproduce
+        from spallsim import plotting
 
-        reproduce.check_plotting()
-        reproduce.check_out_dir(args.out)
+        plotting.check_plotting()
+        plotting.check_out_dir(args.out)
     scores = score(task, args.predictions)
     lines = leaderboard_lines(task, scores, name=args.name)
     if args.out is not None:

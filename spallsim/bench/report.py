@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from spallsim import plotting
 from spallsim.bench import scoring
-from spallsim.bench.tasks import load_task
+from spallsim.bench.tasks import BASELINES, load_task, stored_baselines
 from spallsim.datasets import markdown_table, write_text_atomic
 
 #: Axis labels of the curves, with units.
@@ -22,7 +23,6 @@ def leaderboard(task, scores: dict | None, stored: dict | None = None, name: str
 
     A stored baseline that could not be computed (its module missing) shows as ``missing`` with the reason.
     """
-    from spallsim.bench.baselines import BASELINES, stored_baselines
 
     task = load_task(task)
     columns = scoring.leaderboard_columns(task)
@@ -62,10 +62,9 @@ def _training_range(task, by: str):
 
 
 def _plot_curve(task, by: str, curves: dict, out: Path) -> str:
-    from spallsim import reproduce
 
     metric = scoring.CURVE_METRIC[task.name]
-    fig = reproduce.new_figure(figsize=(5.5, 3.6))
+    fig = plotting.new_figure(figsize=(5.5, 3.6))
     ax = fig.subplots()
     (support, values) = _training_range(task, by)
     if support is not None:
@@ -79,18 +78,17 @@ def _plot_curve(task, by: str, curves: dict, out: Path) -> str:
     ax.set(xlabel=AXES.get(by, by), ylabel=metric, title=f"{task.name}: {metric} by {by}")
     ax.legend(fontsize=7)
     name = f"curve_{by}.png"
-    reproduce.save_figure(fig, out / name)
+    plotting.save_figure(fig, out / name)
     return name
 
 
 def _plot_errors(errors_ms, tolerance_ms: float, out: Path) -> str:
-    from spallsim import reproduce
 
-    fig = reproduce.new_figure(figsize=(5, 3.4))
+    fig = plotting.new_figure(figsize=(5, 3.4))
     ax = fig.subplots()
     ax.hist(errors_ms, bins=np.linspace(-tolerance_ms, tolerance_ms, 41))
     ax.set(xlabel="detected - true time [ms]", ylabel="matched events", title="timing errors")
-    reproduce.save_figure(fig, out / "timing_errors.png")
+    plotting.save_figure(fig, out / "timing_errors.png")
     return "timing_errors.png"
 
 
@@ -114,12 +112,10 @@ def write_report(task, scores: dict, out_dir, title: str = "predictions", stored
     pathlib.Path
         The report file.
     """
-    from spallsim import reproduce
-    from spallsim.bench.baselines import stored_baselines
 
-    reproduce.check_plotting()
+    plotting.check_plotting()
     task = load_task(task)
-    out = reproduce.check_out_dir(out_dir)
+    out = plotting.check_out_dir(out_dir)
     out.mkdir(exist_ok=True)
     stored = stored_baselines(task.version) if stored is None else stored
     baselines = {f"{n} (baseline)": r["curves"] for n, r in stored.get("full", {}).get(task.name, {}).items()

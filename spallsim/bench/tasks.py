@@ -17,8 +17,10 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.resources
+import json
 import tomllib
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from spallsim._validate import check_choice
 from spallsim.gen.spec import CorpusSpec
@@ -38,6 +40,11 @@ PREDICTION_COLUMNS = {
     "sim2real": (("score",), ()),
     "sim2real-type": (("fault",), ()),
 }
+
+#: Baselines per task, in leaderboard order.
+BASELINES = {"detect": ("envelope", "cnn"), "fault-type": ("envelope", "cnn", "lines"),
+             "size": ("envelope", "cnn", "timing"), "events": ("timing",), "sim2real": ("envelope", "cnn", "bpfo"),
+             "sim2real-type": ("envelope", "cnn", "lines")}
 
 
 @dataclass(frozen=True)
@@ -174,3 +181,15 @@ def load_task(name, version: str = VERSION, n_samples=None) -> Task:
 def all_tasks(version: str = VERSION) -> list[Task]:
     """Every task of ``version``, in :data:`TASK_NAMES` order."""
     return [load_task(n, version) for n in TASK_NAMES]
+
+
+def baselines_path(version: str = VERSION) -> Path:
+    """The package's stored baseline scores of ``version``."""
+    return Path(str(_tasks_dir(version).joinpath("baselines.json")))
+
+
+def stored_baselines(version: str = VERSION) -> dict:
+    """The stored baseline scores (empty ``full`` and ``small`` if none are stored yet; written by
+    :func:`spallsim.bench.baselines.run_baselines`)."""
+    path = baselines_path(version)
+    return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {"full": {}, "small": {}}
