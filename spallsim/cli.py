@@ -20,7 +20,7 @@ from spallsim._validate import check_choice, check_output_folder
 from spallsim.bench import cli as bench_cli
 from spallsim.datasets import write_table_atomic
 from spallsim.gen import Bearing, Case, Operating, simulate_batch
-from spallsim.gen.parameters import DEFECT_KINDS
+from spallsim.gen.parameters import DEFECT_CLASSES
 
 
 class _ArgumentError(ValueError):
@@ -128,10 +128,10 @@ def _case_from_args(args) -> Case:
         raise ValueError(f"--healthy takes no defect, but {' and '.join(given)} given")
     if not args.healthy and len(given) < 2:
         raise ValueError("length_mm and depth_mm are required (--length-mm, --depth-mm) unless --healthy")
-    check_choice("fault", args.fault, DEFECT_KINDS)
+    check_choice("fault", args.fault, DEFECT_CLASSES)
     extra = {"ball": args.ball} if args.fault == "ball" else {}
-    defect = None if args.healthy else DEFECT_KINDS[args.fault](args.length_mm, args.depth_mm, angle_deg=args.angle_deg,
-                                                                **extra)
+    defect = None if args.healthy else DEFECT_CLASSES[args.fault](args.length_mm, args.depth_mm,
+                                                                  angle_deg=args.angle_deg, **extra)
     return Case(Bearing.from_catalog(args.bearing), defect, Operating(args.rpm, args.load_n))
 
 

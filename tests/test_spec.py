@@ -20,7 +20,7 @@ from spallsim.gen.spec import (
     HoldoutSplit,
     LogUniform,
     Normal,
-    Operating,
+    OperatingSection,
     RandomSplit,
     Uniform,
     Window,
@@ -151,7 +151,7 @@ def test_fixed_and_one_uniform_per_draw():
 
 
 def test_bare_number_is_fixed():
-    assert Operating.model_validate({"rpm": 1200, "load_n": 1000.5}).rpm == Fixed(value=1200.0)
+    assert OperatingSection.model_validate({"rpm": 1200, "load_n": 1000.5}).rpm == Fixed(value=1200.0)
 
 
 # --- plan --------------------------------------------------------------------------------------------------------
@@ -277,7 +277,8 @@ def test_toml_round_trip(make):
 
 def test_markdown_table_has_every_field():
     table = spec_table_markdown()
-    models = (CorpusSpec, Window, Bearings, Defect, Operating, RandomSplit, HoldoutSplit) + DIST_MODELS + NAME_MODELS
+    models = ((CorpusSpec, Window, Bearings, Defect, OperatingSection, RandomSplit, HoldoutSplit) + DIST_MODELS
+              + NAME_MODELS)
     for model in models:
         for name in model.model_fields:
             assert f"`{name}`" in table or f"`[{name}]`" in table or name in ("faults", "sensor"), name

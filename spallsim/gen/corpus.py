@@ -34,7 +34,7 @@ from spallsim.gen.folder import (
     remove_temporaries,
 )
 from spallsim.gen.parameters import (
-    DEFECT_KINDS,
+    DEFECT_CLASSES,
     PROFILES,
     RECTANGULAR,
     Operating,
@@ -122,7 +122,7 @@ def _row_defects(row) -> tuple:
                                     angle_deg=float(row[prefix + "angle_deg"]), profile=profile)
         if kind == "ball":
             args["ball"] = int(row["defect_ball"])
-        out.append(DEFECT_KINDS[kind](**args))
+        out.append(DEFECT_CLASSES[kind](**args))
     return tuple(out)
 
 

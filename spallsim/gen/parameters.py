@@ -220,7 +220,8 @@ class BallDefect(_Defect):
 
 #: Any one defect.
 Defect: TypeAlias = OuterRaceDefect | InnerRaceDefect | BallDefect
-DEFECT_KINDS: dict[str, type[Defect]] = {c.kind: c for c in (OuterRaceDefect, InnerRaceDefect, BallDefect)}
+#: The defect class of each kind (its ``kind``: outer_race, inner_race, ball).
+DEFECT_CLASSES: dict[str, type[Defect]] = {c.kind: c for c in (OuterRaceDefect, InnerRaceDefect, BallDefect)}
 
 
 @dataclass(frozen=True)

@@ -80,11 +80,11 @@ from spallsim.gen.parameters import PROFILES
 from spallsim.gen.sensor import PARAM_RANGES
 
 __all__ = [
-    "DEFECT_KINDS", "DIST_MODELS", "FAULT_CLASSES", "HEALTHY", "HOLDOUT_KEYS", "MAX_DEFECT_LENGTH_MM", "MULTIPLE",
+    "DEFECT_KIND_NAMES", "DIST_MODELS", "FAULT_CLASSES", "HEALTHY", "HOLDOUT_KEYS", "MAX_DEFECT_LENGTH_MM", "MULTIPLE",
     "MULTIPLE_PAIRS",
     "NAME_MODELS", "PLAN_COLUMNS", "PROFILE_NAMES", "SPEED_PROFILES", "SPLITS", "Bearings", "Bounds", "Choice",
     "ChoiceName", "CorpusSpec", "Defect", "Distribution", "Fixed", "FixedName", "HoldoutSplit", "LogUniform",
-    "NameDistribution", "Names", "Normal", "Operating", "RandomSplit", "SpecError", "Uniform", "Window",
+    "NameDistribution", "Names", "Normal", "OperatingSection", "RandomSplit", "SpecError", "Uniform", "Window",
     "apply_overrides", "format_validation_error", "list_presets", "load_preset", "load_spec", "spec_table_markdown",
 ]
 
@@ -94,7 +94,7 @@ FAULT_CLASSES: tuple[str, ...] = ("healthy", "outer_race", "inner_race", "ball",
 #: The one class without a defect; every other class needs the ``[defect]`` section.
 HEALTHY = "healthy"
 #: The classes with one defect, each named after the defect's ``kind`` (spallsim.gen.parameters).
-DEFECT_KINDS: tuple[str, ...] = ("outer_race", "inner_race", "ball")
+DEFECT_KIND_NAMES: tuple[str, ...] = ("outer_race", "inner_race", "ball")
 #: The class with two defects of two different kinds.
 MULTIPLE = "multiple"
 #: The defect pairs of a ``multiple`` sample, drawn with equal probability; the first listed is the first defect.
@@ -582,8 +582,9 @@ class Defect(_Model):
         Fixed(value=0.1), description="length of each sloped wall as a fraction of the defect length (`sloped` only)")
 
 
-class Operating(_Model):
-    """The operating point of every sample."""
+class OperatingSection(_Model):
+    """The ``[operating]`` section: how every sample's operating point is drawn (one case's operating point is
+    :class:`spallsim.gen.Operating`)."""
 
     rpm: Annotated[Distribution, Bounds(0.0, 60000.0, unit="rev/min")] = Field(description="shaft speed")
     load_n: Annotated[Distribution, Bounds(0.0, 1e6, low_open=False, unit="N")] = Field(
@@ -698,7 +699,7 @@ class CorpusSpec(_Model):
                                                         f"absent classes have share 0; the shares sum to 1")
     defect: Defect | None = Field(None, validate_default=True,
                                   description="required when a class other than healthy has a share")
-    operating: Operating = Field(description="operating point")
+    operating: OperatingSection = Field(description="operating point")
     sensor: dict[ParameterName, Distribution] = Field(
         default_factory=dict, description="any sensor/interference parameter (a field of SensorParams, see "
                                           "Sensor keys) -> its distribution, every value it can draw inside "
@@ -920,7 +921,7 @@ class CorpusSpec(_Model):
 def _defect_kinds(faults) -> tuple:
     """The defect kinds (surfaces) the classes with a non-zero share cut defects into."""
     classes = {k for k, v in (faults or {}).items() if v > 0}
-    kinds = tuple(k for k in DEFECT_KINDS if k in classes or MULTIPLE in classes)
+    kinds = tuple(k for k in DEFECT_KIND_NAMES if k in classes or MULTIPLE in classes)
     return kinds or ("outer_race",)  # no faulty class: the check the outer race would need
 
 
@@ -935,7 +936,7 @@ def _defect_fit_lines(depth, length, bearings: Bearings, kinds=("outer_race",)) 
     return lines
 
 
-def _speed_lines(operating: Operating) -> list:
+def _speed_lines(operating: OperatingSection) -> list:
     """Error lines if a speed profile can take the shaft speed beyond its range."""
     factor = operating.max_speed_factor()
     path, value = operating.rpm.upper_item()
