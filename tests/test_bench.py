@@ -437,3 +437,15 @@ def test_storing_some_tasks_keeps_the_others():
     assert merged["seconds"] == 30.0 and stored["full"]["size"] == {"b": 2}  # the stored dict is left alone
     with pytest.raises(ValueError, match="recompute every task"):
         baselines.merged_baselines({**stored, "small_n_samples": {"train": 8, "test": 4}}, new)
+
+
+def test_a_cpu_without_fma_allows_more_chaotic_windows(monkeypatch):
+    import numba
+
+    monkeypatch.setattr(numba.config, "CPU_NAME", "generic")
+    assert not manifest.kernels_use_fma() and manifest.chaotic_fraction() == manifest.CHAOTIC_FRACTION_WITHOUT_FMA
+    monkeypatch.setattr(numba.config, "CPU_NAME", None)
+    monkeypatch.setattr(numba.config, "CPU_FEATURES", "+avx2,-fma")
+    assert not manifest.kernels_use_fma()
+    monkeypatch.setattr(numba.config, "CPU_FEATURES", "+avx2,+fma")
+    assert manifest.kernels_use_fma() and manifest.chaotic_fraction() == manifest.CHAOTIC_FRACTION

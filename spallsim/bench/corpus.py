@@ -148,7 +148,7 @@ def verify_task(task, data_dir, frozen: dict | None = None) -> dict:
     -------
     dict
         Per part: ``windows``, ``max_deviation``, ``median_deviation`` (block RMS, [-]), ``max_event_dt_s`` [s], and
-        ``chaotic``: the few windows whose dynamics alone differ (:data:`spallsim.bench.manifest.CHAOTIC_FRACTION`).
+        ``chaotic``: the few windows whose dynamics alone differ (:func:`spallsim.bench.manifest.chaotic_fraction`).
 
     Raises
     ------

@@ -82,6 +82,12 @@ EVENT_KINDS = ("entry", "exit_impact", "exit")
 #: kernel loaded from numba's cache differ in the last bits, and 40 ms later by a whole pass (57 vs 59 events).
 #: Another spec, seed or engine changes most windows; those are still refused.
 CHAOTIC_FRACTION = 0.01
+#: The same where the kernels run without fused multiply-adds (a CPU without FMA, or ``NUMBA_CPU_NAME=generic``):
+#: there glibc's and LLVM's other code paths round differently from the CPU the manifests were frozen on, and every
+#: chaotic window may be a pass apart. Measured under the older-CPU emulation (``make test CPU=generic``): 3 of the
+#: 48 ball windows of the fault-type test plan, 2 of the first 40 training windows of sim2real-type (which has a
+#: quarter ball windows down to 200 N and 900 rpm).
+CHAOTIC_FRACTION_WITHOUT_FMA = 0.1
 #: Columns of the test part's stored ground truth, where present.
 TRUTH_COLUMNS = ("sample_id", "fault", "rpm", "load_n", "snr_db", "defect_length_mm", "record")
 _SIGNALS = ("signal", "clean")
@@ -302,12 +308,32 @@ def compare_part(name: str, frozen: dict, frame: pd.DataFrame, n_samples: int | 
     dt, event_bad, event_lines = _event_problems(name, ids, got.get("events"), [frozen["events"][k] for k in rows]
                                                  if "events" in frozen else None)
     bad, problems = bad | event_bad, problems + event_lines
-    chaotic = sorted(bad) if not systematic and len(bad) <= max(1, int(CHAOTIC_FRACTION * ids.size)) else []
+    allowed = max(1, int(chaotic_fraction() * ids.size))
+    chaotic = sorted(bad) if not systematic and len(bad) <= allowed else []
     calm = ~np.isin(ids, chaotic)  # the summary speaks of the windows verified in full
     summary = {"windows": int(ids.size), "max_deviation": float(deviation[calm].max(initial=0.0)),
                "median_deviation": float(np.median(deviation)) if ids.size else 0.0,
                "max_event_dt_s": float(dt[calm].max(initial=0.0)), "chaotic": chaotic}
     return summary, [] if chaotic else problems + systematic
+
+
+def kernels_use_fma() -> bool:
+    """Whether numba compiles the engine's kernels with fused multiply-adds: its target is the host CPU (not
+    ``generic``) and that CPU, or the feature list numba is given, has FMA."""
+    import numba
+    from llvmlite import binding
+
+    if numba.config.CPU_NAME == "generic":
+        return False
+    if numba.config.CPU_FEATURES:
+        return "+fma" in numba.config.CPU_FEATURES.split(",")
+    return bool(binding.get_host_cpu_features().get("fma", False))
+
+
+def chaotic_fraction() -> float:
+    """The share of a part's windows allowed to differ in their dynamics alone: :data:`CHAOTIC_FRACTION`, or
+    :data:`CHAOTIC_FRACTION_WITHOUT_FMA` where :func:`kernels_use_fma` is false."""
+    return CHAOTIC_FRACTION if kernels_use_fma() else CHAOTIC_FRACTION_WITHOUT_FMA
 
 
 def _label_problems(name, ids, got, ref) -> tuple[set, list[str]]:
