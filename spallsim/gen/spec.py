@@ -78,6 +78,7 @@ from spallsim import _libm
 from spallsim.gen.bearing import BALL_DEVIATION_MAX_UM, CATALOG, Bearing
 from spallsim.gen.parameters import PROFILES
 from spallsim.gen.sensor import PARAM_RANGES
+from spallsim.gen.toml_writer import _toml_document, _toml_value
 
 __all__ = [
     "DEFECT_KIND_NAMES", "DIST_MODELS", "FAULT_CLASSES", "HEALTHY", "HOLDOUT_KEYS", "MAX_DEFECT_LENGTH_MM", "MULTIPLE",
@@ -1337,39 +1338,6 @@ def format_validation_error(exc: ValidationError) -> str:
     for err in exc.errors():
         lines += [line for line in _error_lines(err) if line not in lines]
     return "\n".join(lines)
-
-
-# --- TOML output -------------------------------------------------------------------------------------------------
-
-def _toml_key(key: str) -> str:
-    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else json.dumps(key)
-
-
-def _toml_value(value) -> str:
-    """Inline TOML for the value types a spec holds: bool, int, float, str, list/tuple, dict."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        return "nan" if math.isnan(value) else ("inf" if value == math.inf else "-inf" if value == -math.inf
-                                                 else repr(value))  # repr round-trips exactly
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)  # JSON escapes are valid TOML basic-string escapes
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in value.items()) + "}"
-    raise TypeError(f"cannot write {type(value).__name__} to TOML")
-
-
-def _toml_document(data: dict) -> str:
-    """Top-level keys first, then one ``[table]`` per dict whose nested dicts are written inline."""
-    out = [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    for key, table in data.items():
-        if isinstance(table, dict):
-            out += ["", f"[{_toml_key(key)}]"] + [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in table.items()]
-    return "\n".join(out) + "\n"
 
 
 # --- documentation -----------------------------------------------------------------------------------------------
