@@ -45,7 +45,6 @@ alone (``spec.plan([i])``); anything else random about sample ``i`` (phase, slip
 import copy
 import difflib
 import importlib.resources
-import json
 import keyword
 import math
 import os
@@ -78,6 +77,7 @@ from spallsim import _libm
 from spallsim.gen.bearing import BALL_DEVIATION_MAX_UM, CATALOG, Bearing
 from spallsim.gen.parameters import PROFILES
 from spallsim.gen.sensor import PARAM_RANGES
+from spallsim.gen.spec_errors import _NO_VALUE, SpecError, _line, _path_text, _unknown
 from spallsim.gen.toml_writer import _toml_document, _toml_value
 
 __all__ = [
@@ -135,21 +135,9 @@ _NAME_COLUMNS = ("defect_kind", "defect_profile", "defect2_kind", "defect2_profi
 MAX_DEFECT_LENGTH_MM = 50.0
 _SECOND_STREAM = 2  # its spawn-key suffix (1 is the generation stream of spallsim.gen.corpus)
 _SUM_TOL = 1e-9  # shares written as decimals (0.8 + 0.1 + 0.1) sum to 1 within a few ulps
-_NO_VALUE = object()
 
 
 # --- errors and ranges -----------------------------------------------------------------------------------------
-
-class SpecError(ValueError):
-    """Bad fields found by a check, each ``(relative key path, value, message)``.
-
-    Raised inside validators; :func:`format_validation_error` prefixes each path with the location pydantic
-    reports, so that a check can name sub-keys (``low``, ``values[2]``) of the field it validates.
-    """
-
-    def __init__(self, lines):
-        self.lines = [(tuple(p) if isinstance(p, (tuple, list)) else (p,), v, m) for p, v, m in lines]
-        super().__init__("; ".join(_line(p, v, m) for p, v, m in self.lines))
 
 
 def _num(x) -> str:
@@ -197,14 +185,6 @@ class Bounds:
 Number = Annotated[float, Strict(), AllowInfNan(False)]  # strict: TOML strings and booleans are not numbers
 Integer = Annotated[int, Strict()]
 Share = Annotated[Number, Bounds(0.0, 1.0, low_open=False, high_open=False)]
-
-
-def _unknown(value, choices) -> str:
-    """The message for a name that is not one of ``choices``, with the closest match."""
-    choices = [str(c) for c in choices]
-    close = difflib.get_close_matches(str(value), choices, n=1, cutoff=0.3)
-    hint = f"; did you mean {close[0]!r}?" if close else ""
-    return f"is unknown; valid values are {', '.join(map(repr, choices))}{hint}"
 
 
 def _fault_class(name: str) -> str:
@@ -1193,23 +1173,6 @@ def _set_path(data: dict, path: tuple, value) -> None:
 
 
 # --- error messages ----------------------------------------------------------------------------------------------
-
-def _path_text(parts) -> str:
-    out = ""
-    for p in parts:
-        if isinstance(p, int):
-            out += f"[{p}]"
-            continue
-        p = p if re.fullmatch(r"[A-Za-z0-9_-]+", p) else json.dumps(p)  # as TOML would quote the key
-        out += f".{p}" if out else p
-    return out or "spec"
-
-
-def _line(path, value, message) -> str:
-    if value is _NO_VALUE:
-        return f"{_path_text(path)} {message}"
-    text = repr(value)
-    return f"{_path_text(path)}={text if len(text) <= 80 else text[:77] + '...'} {message}"
 
 
 def _unwrap(tp):
