@@ -143,7 +143,8 @@ def test_prepare_completes_its_own_folder_and_refuses_another_task(prepared, tmp
         corpus.freeze(task, folder, path=tmp_path / "manifest.json")
 
 
-def test_verification_catches_changed_labels_signals_and_events(prepared):
+def test_verification_catches_changed_labels_signals_and_events(prepared, monkeypatch):
+    monkeypatch.setattr(manifest, "chaotic_fraction", lambda: manifest.CHAOTIC_FRACTION)  # any CPU: 1 of 40
     task, folder, _ = prepared["events"]
     frame = corpus._read_part(folder, "train")
     frozen = json.loads(json.dumps(manifest.load_manifest(task)["parts"]["train"]))
