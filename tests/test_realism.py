@@ -138,6 +138,20 @@ def test_domain_auroc_is_near_half_for_one_distribution_and_near_one_against_whi
     assert realism.domain_auroc(both, np.r_[np.zeros(len(F)), np.ones(len(F))].astype(bool), np.r_[fault, fault]) > 0.95
 
 
+def test_real_percentiles_place_the_real_median_in_the_synthetic_windows():
+    import pandas as pd
+
+    syn = pd.DataFrame({"a": np.arange(100.0), "b": np.arange(100.0), "fault": "healthy", "side": "synthetic"})
+    real = pd.DataFrame({"a": [24.5, 25.5, 30.0], "b": [500.0, 600.0, 700.0], "fault": "healthy", "side": "real"})
+    table = pd.concat([syn, real], ignore_index=True)
+    p = realism.real_percentiles(table, ["a", "b"], ["healthy"])
+    assert p.loc["healthy", "a"] == pytest.approx(26.0)  # 0..25 lie below the real median 25.5
+    assert p.loc["healthy", "b"] == 100.0
+    assert realism.uncovered(p) == {"healthy": {"b": 100.0}}
+    table.loc[table["side"] == "real", "a"] = 10.0  # ties count half
+    assert realism.real_percentiles(table, ["a"], ["healthy"]).loc["healthy", "a"] == pytest.approx(10.5)
+
+
 def test_domain_auroc_is_nan_without_two_windows_of_each_side():
     F = np.random.default_rng(3).normal(size=(10, 3))
     assert np.isnan(realism.domain_auroc(F, np.arange(10) == 0))

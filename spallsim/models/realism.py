@@ -293,6 +293,40 @@ def class_medians(table: pd.DataFrame, features, classes) -> pd.DataFrame:
     return medians.reindex(pd.MultiIndex.from_product([list(classes), _SIDES]))
 
 
+#: Percentiles of the synthetic distribution outside which a real median counts as not covered by the corpus.
+COVERAGE_PERCENTILES = (1.0, 99.0)
+
+
+def real_percentiles(table: pd.DataFrame, features, classes) -> pd.DataFrame:
+    """Where the real windows sit in the synthetic ones: per class (rows) and feature (columns), the share [%] of the
+    class's synthetic windows below the real windows' median (ties count half; NaN where a side has no finite
+    value). Domain randomisation covers the records where this lies inside :data:`COVERAGE_PERCENTILES`; near 0 or
+    100 the corpus never shows what the machine does, whatever a classifier makes of it."""
+    rows = {}
+    for c in classes:
+        side = table[table["fault"] == c]
+        syn, real = side[side["side"] == "synthetic"], side[side["side"] == "real"]
+        row = {}
+        for f in features:
+            s, r = syn[f].to_numpy(float), real[f].to_numpy(float)
+            s, r = s[np.isfinite(s)], r[np.isfinite(r)]
+            m = np.median(r) if r.size else math.nan
+            row[f] = 100.0 * (np.mean(s < m) + 0.5 * np.mean(s == m)) if s.size and r.size else math.nan
+        rows[c] = row
+    return pd.DataFrame.from_dict(rows, orient="index", columns=list(features))
+
+
+def uncovered(percentiles: pd.DataFrame) -> dict:
+    """Per class, the features whose real median lies outside :data:`COVERAGE_PERCENTILES` of the synthetic
+    windows, as {feature: percentile}, the most extreme first."""
+    lo, hi = COVERAGE_PERCENTILES
+    out = {}
+    for c, row in percentiles.iterrows():
+        bad = row[(row < lo) | (row > hi)]
+        out[c] = {f: float(v) for f, v in sorted(bad.items(), key=lambda kv: min(kv[1], 100.0 - kv[1]))}
+    return out
+
+
 def compared_classes(synthetic: pd.DataFrame, real: pd.DataFrame, classes=None, real_name: str = "real",
                      data_name: str = "data") -> tuple[list[str], list[str]]:
     """The classes present on both sides, and one line per class skipped for lacking windows on a side.
@@ -424,13 +458,15 @@ def realism_report(data_dir, real_dir, out_dir, window_s=None, classes=None, ran
     counts = table.groupby(["fault", "side"]).size()
     summary = dict(data=str(data_dir), real=str(real_dir), window_s=window_s, fs_hz=fs, classes=used, skipped=skipped,
                    windows={c: {s: int(counts.get((c, s), 0)) for s in _SIDES} for c in used},
-                   domain_auroc=auroc, **f1, medians=_medians_json(medians))
+                   domain_auroc=auroc, **f1, medians=_medians_json(medians),
+                   uncovered=uncovered(real_percentiles(table, features, used)))
     pngs = _plot_all(table, used, auroc, out, new_figure, save_figure)
     write_text_atomic(out / "realism.json", json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n")
     write_text_atomic(out / "realism.md", _markdown(summary, medians, pngs))
     lines = [f"report: {out / 'realism.md'}", *skipped]
     lines += [f"{c}: {summary['windows'][c]['synthetic']} synthetic, {summary['windows'][c]['real']} real windows, "
-              f"domain_auroc={auroc[c]:.4f}" for c in used]
+              f"domain_auroc={auroc[c]:.4f}, {len(summary['uncovered'][c])} of {len(features)} features outside the "
+              "corpus' range" for c in used]
     return [*lines, f"domain_auroc={auroc['overall']:.4f} fault_type_macro_f1={f1['fault_type_macro_f1']:.4f} "
                     f"line_rule_macro_f1={f1['line_rule_macro_f1']:.4f}"]
 
@@ -487,6 +523,11 @@ def _markdown(summary: dict, medians: pd.DataFrame, pngs: list[str]) -> str:
         "record are alike, and a fold trains on the others of the same record.\n\n" + markdown_table(head),
         "## Fault type on the real windows\n\nClasses in order: " + ", ".join(summary["classes"]) + ".\n\n"
         + markdown_table(f1),
+        "## Where the corpus does not cover the records\n\nPer class, the features whose real median lies below the "
+        f"{COVERAGE_PERCENTILES[0]:g}th or above the {COVERAGE_PERCENTILES[1]:g}th percentile of the class's synthetic "
+        "windows (the percentile in brackets, the most extreme first): ranges the corpus' randomisation does not "
+        "reach.\n\n" + "\n".join(f"- {c}: " + (", ".join(f"`{f}` ({v:.3g})" for f, v in bad.items()) or "none")
+                                  for c, bad in summary["uncovered"].items()),
         "## Medians per class\n\nBand powers relative to the total [dB]; `rms_db` [dB re 1 g]; line heights over "
         "their local background [dB] at harmonics h of BPFO, BPFI (`_sb`: mean of its +-1x sidebands), 2 BSF "
         "(`_sb`: +-FTF) and FTF, `_decay_db` their slope over h = 1..3 [dB per harmonic]; pass-to-pass variation at "
