@@ -523,10 +523,10 @@ def _markdown(summary: dict, medians: pd.DataFrame, pngs: list[str]) -> str:
         "record are alike, and a fold trains on the others of the same record.\n\n" + markdown_table(head),
         "## Fault type on the real windows\n\nClasses in order: " + ", ".join(summary["classes"]) + ".\n\n"
         + markdown_table(f1),
-        "## Where the corpus does not cover the records\n\nPer class, the features whose real median lies below the "
-        f"{COVERAGE_PERCENTILES[0]:g}th or above the {COVERAGE_PERCENTILES[1]:g}th percentile of the class's synthetic "
-        "windows (the percentile in brackets, the most extreme first): ranges the corpus' randomisation does not "
-        "reach.\n\n" + "\n".join(f"- {c}: " + (", ".join(f"`{f}` ({v:.3g})" for f, v in bad.items()) or "none")
+        "## Where the corpus does not cover the records\n\nPer class, the features whose real median lies outside "
+        f"percentiles {COVERAGE_PERCENTILES[0]:g}-{COVERAGE_PERCENTILES[1]:g} of the class's synthetic windows (its "
+        "percentile in brackets, the most extreme first): ranges the corpus' randomisation does not reach.\n\n"
+        + "\n".join(f"- {c}: " + (", ".join(f"`{f}` ({v:.3g})" for f, v in bad.items()) or "none")
                                   for c, bad in summary["uncovered"].items()),
         "## Medians per class\n\nBand powers relative to the total [dB]; `rms_db` [dB re 1 g]; line heights over "
         "their local background [dB] at harmonics h of BPFO, BPFI (`_sb`: mean of its +-1x sidebands), 2 BSF "
