@@ -175,7 +175,8 @@ def test_verification_catches_changed_labels_signals_and_events(prepared, monkey
     assert len(manifest.compare_part("train", two, frame, n)[1]) == 3
 
 
-def test_a_failed_verification_names_the_versions_that_differ(prepared):
+def test_a_failed_verification_names_the_versions_that_differ(prepared, monkeypatch):
+    monkeypatch.setattr(manifest, "chaotic_fraction", lambda: manifest.CHAOTIC_FRACTION)  # any CPU: 1 of 40
     task, folder, _ = prepared["events"]
     frozen = json.loads(json.dumps(manifest.load_manifest(task)))
     frozen["frozen_on"]["numba"] = "0.1.0"
