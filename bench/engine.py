@@ -28,6 +28,7 @@ from spallsim.gen import (
     InnerRaceDefect,
     Operating,
     OuterRaceDefect,
+    antialias,
     simulate,
     simulate_batch,
 )
@@ -113,7 +114,7 @@ def solve_ivp_acceleration(case: Case, duration_s: float):
     nv = 3 + nb
     acc = -(p[eq.K_R] * sol.y[2] + p[eq.C_R] * sol.y[nv + 2]) * p[eq.IM_R]
     lead = -n_lead * m - k0
-    coarse = sim._decimate(acc[None, lead:lead + (n_out + 2 * n_lead) * m], m)[0, n_lead:n_lead + n_out]
+    coarse = antialias._decimate(acc[None, lead:lead + (n_out + 2 * n_lead) * m], m)[0, n_lead:n_lead + n_out]
     return coarse, seconds, sol.nfev, t_grid[-1] - t_grid[0]
 
 

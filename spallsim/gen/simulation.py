@@ -7,7 +7,6 @@ vectorised call); each case of a batch gives exactly what :func:`simulate` gives
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -16,12 +15,12 @@ from typing import Any, NamedTuple
 import numba as nb
 import numpy as np
 import pandas as pd
-from scipy import fft, signal
 
 from spallsim import _libm
 from spallsim._validate import check_choice, check_memory, check_range
 from spallsim.gen import defects
 from spallsim.gen import equations as eq
+from spallsim.gen.antialias import _decimate, _Decimated
 from spallsim.gen.bearing import BALL_DEVIATION_MAX_UM, Bearing
 from spallsim.gen.integrate import (
     EV_BALL,
@@ -262,21 +261,6 @@ class SimulationResult:
         if self._inner is None:
             raise ValueError("this SimulationResult holds no inner-race channels (it was not made by simulate)")
         return self._inner.get()
-
-
-class _Decimated:
-    """Fine-grid channels, anti-aliased and decimated when first asked for (see ``_decimate``)."""
-
-    def __init__(self, fine: np.ndarray, m: int, start: int, n: int):
-        self._fine: Any = fine  # None once decimated
-        self._m, self._start, self._n = m, start, n
-        self._coarse: np.ndarray | None = None
-
-    def get(self) -> np.ndarray:
-        if self._coarse is None:
-            self._coarse = _decimate(self._fine, self._m)[..., self._start:self._start + self._n]
-            self._fine = None
-        return self._coarse
 
 
 def simulate(bearing: Bearing, defect: Defect | tuple[Defect, ...] | None, operating: Operating, duration_s: float,
@@ -712,31 +696,6 @@ def _pre_roll_s(P, lead_s: float) -> np.ndarray:
     """
     tau = 2.0 / np.maximum(P[eq.C_S] * P[eq.IM_IN], 1e-9)
     return np.minimum(np.maximum(max(3e-3, 2 * lead_s), 7.0 * tau), MAX_PRE_ROLL_S)
-
-
-def _decimate(x: np.ndarray, m: int) -> np.ndarray:
-    """Anti-alias filter along the last axis and keep every m-th sample (zero delay).
-
-    Linear-phase FIR, flat to 0.40 fs_out and > 80 dB down from 0.50 fs_out (Kaiser window,
-    transition 0.1 fs_out), applied in the frequency domain: one real FFT of the zero-padded fine
-    signal, the filter's response, and an inverse FFT of only the output band. What that leaves out
-    (the aliases of the band above 0.5 fs_out) is the filter's stopband, more than 80 dB down.
-    """
-    nfft, response = _aa_response(x.shape[-1], m)
-    workers = nb.get_num_threads()
-    spec = fft.rfft(x.astype(np.float64), nfft, axis=-1, workers=workers)[..., :response.size] * response
-    return fft.irfft(spec, nfft // m, axis=-1, workers=workers)[..., :x.shape[-1] // m] / m
-
-
-@functools.lru_cache(maxsize=8)
-def _aa_response(n: int, m: int) -> tuple[int, np.ndarray]:
-    """FFT length (no wrap-around, a multiple of 2m) and the filter's response over the output band."""
-    h = signal.firwin(110 * m + 1, 0.9 / m, window=("kaiser", 8.0))
-    half = len(h) // 2
-    nfft = 2 * m * fft.next_fast_len(-(-(n + half) // (2 * m)), real=True)
-    hc = np.zeros(nfft)
-    hc[:half + 1], hc[-half:] = h[half:], h[:half]  # centred: zero delay
-    return nfft, fft.rfft(hc)[:nfft // (2 * m) + 1]
 
 
 def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s, method):
