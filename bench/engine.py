@@ -29,6 +29,7 @@ from spallsim.gen import (
     Operating,
     OuterRaceDefect,
     antialias,
+    packing,
     simulate,
     simulate_batch,
 )
@@ -86,12 +87,12 @@ def solve_ivp_acceleration(case: Case, duration_s: float):
     n_lead = max(64, int(np.ceil(1e-3 * FS)))
     n_out = int(round(duration_s * FS))
     # the right-hand side works on LANES lanes: give it LANES copies of the case and read lane 0
-    ki = sim._KernelInputs.of([case] * eq.LANES, (n_out + n_lead) / FS)
+    ki = packing._KernelInputs.of([case] * eq.LANES, (n_out + n_lead) / FS)
     P = ki.P
     p = P[:, 0]
     n_pre = int(np.ceil(sim._pre_roll_s(P, n_lead / FS)[0] * FS))
     k0 = -n_pre * m
-    Y0 = ki.start_state(np.full(eq.LANES, k0), grid_dt)
+    Y0 = sim._start_state(ki, np.full(eq.LANES, k0), grid_dt)
     slot = np.zeros((ki.n_slot, 3, eq.LANES), dtype=np.int64)
     diag = np.empty((ki.n_slot, eq.N_DIAG, eq.LANES))
     W = np.empty((eq.N_W, nb, eq.LANES))

@@ -10,7 +10,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any
 
 import numba as nb
 import numpy as np
@@ -43,6 +43,7 @@ from spallsim.gen.integrate import (
     integrate_serial,
     update_slots,
 )
+from spallsim.gen.packing import _KernelInputs
 from spallsim.gen.parameters import (
     PRESETS,
     SPEED_TABLE_DT_S,
@@ -479,112 +480,6 @@ def _preset_ratios(case: Case) -> list[tuple]:
     return [(name, v, ref, v / ref) for name, v, ref in pairs if v > 0 and ref > 0]
 
 
-class _CaseColumns(NamedTuple):
-    """One case's share of the kernel inputs (see :class:`_KernelInputs`)."""
-
-    p: np.ndarray  # parameter column (SI)
-    ang: np.ndarray  # ball angles ahead of the cage reference [rad]
-    ball0: float  # ball 0's start angle [rad]
-    table: np.ndarray  # speed profile omega / omega_nominal from t = 0, SPEED_TABLE_DT_S apart
-    entries: tuple  # the defects' GE rows and GV polylines
-    n_slot: int
-
-
-def _case_columns(case: Case, t_end: float) -> _CaseColumns:
-    """The kernel inputs of one case, the speed table covering [0, t_end] [s]."""
-    b, op, dyn = case.bearing, case.operating, case.dynamics
-    k_in, k_out = b.hertz_constants()
-    wn = 2 * math.pi * dyn.resonator_hz
-    p = np.zeros(eq.n_params(b.n_balls))
-    p[eq.BALL_DR:] = case.ball_radius_deviations_m()
-    p[eq.IM_IN], p[eq.K_S], p[eq.C_S] = 1 / dyn.inner_race_mass_kg, dyn.shaft_stiffness_n_m, dyn.shaft_damping_ns_m
-    p[eq.IM_R] = 1 / dyn.resonator_mass_kg
-    p[eq.K_R] = dyn.resonator_mass_kg * wn * wn
-    p[eq.C_R] = 2 * dyn.resonator_damping_ratio * dyn.resonator_mass_kg * wn
-    p[eq.IM_B], p[eq.C_ROL] = 1 / b.ball_mass_kg, dyn.ball_damping_ns_m
-    p[eq.K_IN], p[eq.K_OUT] = k_in, k_out
-    p[eq.R_B], p[eq.R_I], p[eq.R_O] = b.r_ball_m, b.r_inner_m, b.r_outer_m
-    p[eq.RHO_NOM] = b.r_outer_m - b.r_ball_m
-    load_angle = math.radians(op.load_angle_deg)
-    p[eq.LOAD_X], p[eq.LOAD_Y] = -op.load_n * math.sin(load_angle), op.load_n * math.cos(load_angle)
-    p[eq.GRAV] = dyn.gravity_m_s2
-    p[eq.OMEGA] = b.cage_speed_rad_s(op.rpm) * (1.0 - case.cage_slip)
-    phase = math.radians(case.speed_ripple_phase_deg)
-    p[eq.RIP_S], p[eq.RIP_C] = case.speed_ripple * math.cos(phase), case.speed_ripple * math.sin(phase)
-    p[eq.DEPTH] = max([d.depth_mm * 1e-3 for d in case.defects], default=0.0)
-    if case.speed_profile is None:
-        table = np.ones(2)
-    else:
-        n = int(math.ceil(t_end / SPEED_TABLE_DT_S)) + 2
-        table = np.asarray(case.speed_profile.rpm_at(np.arange(n) * SPEED_TABLE_DT_S)) / op.rpm
-        p[eq.SPD_INV_DT] = 1.0 / SPEED_TABLE_DT_S
-    omega_shaft = 2 * math.pi * op.rpm / 60.0
-    omega_spin = -2 * math.pi * b.fault_frequencies(op.rpm).bsf_hz * (1.0 - case.cage_slip)
-    top = float(np.max(table)) * (1.0 + case.speed_ripple)
-    ge, gv, n_slot = defects.entries(case, k_in, k_out, p[eq.OMEGA], omega_shaft, omega_spin, top)
-    spacing = 2 * math.pi / b.n_balls
-    first = case.defects[0] if case.defects else None
-    # by default ball 0 starts half a spacing before the first defect's centre (for a race defect: the
-    # window opens between two passes)
-    centre = math.radians(-90.0 + (first.angle_deg if isinstance(first, (OuterRaceDefect, InnerRaceDefect)) else 0.0))
-    ball0 = (centre - 0.5 * spacing if case.ball0_angle_deg is None
-             else math.radians(-90.0 + case.ball0_angle_deg))
-    ang = spacing * np.arange(b.n_balls) + np.radians(case.ball_offsets_deg or 0.0)
-    return _CaseColumns(p, ang, ball0, table, (ge, gv), n_slot)
-
-
-@dataclass
-class _KernelInputs:
-    """The arrays one kernel call takes, over lanes padded to a multiple of LANES (see
-    :func:`spallsim.gen.equations.rhs`), and what the driver needs per lane."""
-
-    P: np.ndarray
-    ANG: np.ndarray
-    CA: np.ndarray
-    SA: np.ndarray
-    SPD: np.ndarray
-    GE: np.ndarray
-    GV: np.ndarray
-    ball0: np.ndarray
-    n_slot: int
-
-    @classmethod
-    def of(cls, cases, t_end: float) -> _KernelInputs:
-        cols = [_case_columns(c, t_end) for c in cases]
-        cols += [cols[-1]] * (-len(cols) % LANES)  # a short last group repeats its last case
-        P = np.ascontiguousarray(np.stack([c.p for c in cols], axis=1))
-        ANG = np.ascontiguousarray(np.stack([c.ang for c in cols], axis=1))
-        n_knots = max(len(c.table) for c in cols)
-        SPD = np.ascontiguousarray(np.stack([np.pad(c.table, (0, n_knots - len(c.table)), mode="edge")
-                                             for c in cols], 1))
-        GE, GV = defects.stack([c.entries for c in cols], len(cols))
-        return cls(P, ANG, _libm.cos(ANG), _libm.sin(ANG), SPD, GE, GV, np.array([c.ball0 for c in cols]),
-                   max(1, max(c.n_slot for c in cols)))
-
-    def kernel(self):
-        """(P, CA, SA, SPD, GE, GV): the leading arguments of the right-hand side."""
-        return self.P, self.CA, self.SA, self.SPD, self.GE, self.GV
-
-    def lanes(self, g) -> _KernelInputs:
-        """The inputs of lanes ``g`` (an index array of LANES lanes)."""
-        pick = lambda x: np.ascontiguousarray(x[..., g])  # noqa: E731
-        return _KernelInputs(pick(self.P), pick(self.ANG), pick(self.CA), pick(self.SA), pick(self.SPD),
-                             pick(self.GE), pick(self.GV), self.ball0[g], self.n_slot)
-
-    def fastest(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per lane the fastest angular speed [rad/s] of a ball over a race defect, and of a ball defect's
-        spin (GE_REL; 0 without such a defect)."""
-        kind, rel = self.GE[:, eq.GE_KIND], self.GE[:, eq.GE_REL]
-        race = (kind == eq.KIND_OUTER) | (kind == eq.KIND_INNER)
-        return np.where(race, rel, 0.0).max(axis=0), np.where(kind >= eq.KIND_BALL_OUT, rel, 0.0).max(axis=0)
-
-    def start_state(self, k0, grid_dt: float) -> np.ndarray:
-        """States at rest in static equilibrium at grid index k0 per lane (see :func:`_static_start`)."""
-        t0 = k0 * grid_dt
-        phi0 = self.SPD[0] * t0  # the speed is constant before t = 0
-        return _static_start(self, self.ball0 + self.P[eq.OMEGA] * phi0, t0, phi0)
-
-
 @nb.njit(cache=True, nogil=True)
 def _equilibrium(P, CA, SA, SPD, GE, GV, Y, n_slot):
     """Static equilibrium of every lane, in place in Y (velocities zero, z = 0).
@@ -716,7 +611,7 @@ def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s, method):
     k0 = -n_pre * m
     k_first = int(k0.min())
     n_grid = (n_out + n_lead) * m + 1 - k_first
-    Y0 = ki.start_state(k0, grid_dt)
+    Y0 = _start_state(ki, k0, grid_dt)
     inv_scale = np.ascontiguousarray(1.0 / (tol * _error_scale(P, nb_)))
     nv = 3 + nb_
     positions = list(range(nv)) + list(range(2 * nv, 2 * nv + eq.N_EXTRA))
@@ -769,6 +664,13 @@ def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s, method):
             fs_hz=fs_hz, case=case, traces=tr, stats=st,
             _inner=_Decimated(out[i, 1:, span].copy(), m, n_lead, n_out)))
     return results
+
+
+def _start_state(ki: _KernelInputs, k0, grid_dt: float) -> np.ndarray:
+    """States at rest in static equilibrium at grid index k0 per lane (see :func:`_static_start`)."""
+    t0 = k0 * grid_dt
+    phi0 = ki.SPD[0] * t0  # the speed is constant before t = 0
+    return _static_start(ki, ki.ball0 + ki.P[eq.OMEGA] * phi0, t0, phi0)
 
 
 def _static_start(ki: _KernelInputs, theta0, t0, phi0):
