@@ -32,6 +32,7 @@ from spallsim.gen import (
     packing,
     simulate,
     simulate_batch,
+    statics,
 )
 from spallsim.gen import equations as eq
 from spallsim.gen import integrate as ig
@@ -90,9 +91,9 @@ def solve_ivp_acceleration(case: Case, duration_s: float):
     ki = packing._KernelInputs.of([case] * eq.LANES, (n_out + n_lead) / FS)
     P = ki.P
     p = P[:, 0]
-    n_pre = int(np.ceil(sim._pre_roll_s(P, n_lead / FS)[0] * FS))
+    n_pre = int(np.ceil(statics._pre_roll_s(P, n_lead / FS)[0] * FS))
     k0 = -n_pre * m
-    Y0 = sim._start_state(ki, np.full(eq.LANES, k0), grid_dt)
+    Y0 = statics._start_state(ki, np.full(eq.LANES, k0), grid_dt)
     slot = np.zeros((ki.n_slot, 3, eq.LANES), dtype=np.int64)
     diag = np.empty((ki.n_slot, eq.N_DIAG, eq.LANES))
     W = np.empty((eq.N_W, nb, eq.LANES))
