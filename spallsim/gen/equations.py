@@ -29,7 +29,8 @@ convex) for a ball defect. Contacts sit at the local extrema of the distance bet
 centre and the polyline: a face touches where the centre projects onto its interior, a vertex where
 both neighbouring faces' extrema clamp to it (sphere-against-polygon contact). A rectangular profile
 gives the paper's defect exactly: the bottom arc r_o + Delta under the ball centre (eq. 4) and the
-two rim corners as disc-against-point contacts.
+two rim corners as disc-against-point contacts. Each piece is a scalar function (``face_extremum``,
+``corner_contact``, ``surface_contact``, ...) that ``defect_pass`` calls face by face.
 """
 
 from __future__ import annotations
@@ -59,6 +60,7 @@ N_PAR = 22
 # diameters within a grade (zero: equal balls). A bigger ball is compressed more by both races at once.
 BALL_DR = N_PAR
 N_EXTRA = 4  # state rows after the velocities: cage phasor, tau, Phi
+PHASE_ROW = 3  # Phi's row among them: Y[2 nv + PHASE_ROW]
 
 # Defect entries GE[entry, field, lane]. A ball defect is two entries, one per race it strikes.
 KIND_NONE, KIND_OUTER, KIND_INNER, KIND_BALL_OUT, KIND_BALL_IN = 0, 1, 2, 3, 4
@@ -74,6 +76,9 @@ N_GE = 18
 V_C, V_S, V_R, V_ROLE, F_ARC, F_ROLE = range(6)
 N_GV = 6
 ROLE_ENTRY, ROLE_BOTTOM, ROLE_EXIT = 0, 1, 2
+# Slots slot[slot, field, lane] (int64; see spallsim.gen.integrate.update_slots): the ball, its defect entry,
+# and whether the pair may touch during the step (1) or not (0).
+SLOT_BALL, SLOT_ENTRY, SLOT_ACTIVE = 0, 1, 2
 
 # Contact diagnostics per slot, diag[slot, row, lane]: the two cross products whose signs say whether
 # the contact direction is inside the defect's span; the largest signed deflection [m] among the
@@ -162,6 +167,163 @@ def _vertex(bc, bs, r, ox, oy, cr, sr):
     return ox + r * vc, oy + r * vs, vc, vs
 
 
+# The contacts of a defect with its smooth partner (docs/model.md, "Contacts of a disc with a polyline"), one
+# scalar function each (see :func:`body_frame` for why scalars): where the partner circle (centre q, radius
+# R_q) meets the body (centre o) and which way (the contact direction u); each face's distance extremum
+# (face_extremum: inside the face, or clamped to its start or end); the contact at a vertex (corner_contact)
+# or inside a face (surface_contact); its Hertz force and who takes it. Every operation is written as the
+# kernel has always evaluated it, in the same order: the generated data are bit for bit what they were.
+
+
+@nb.njit(inline="always")
+def defect_partner(kind, bx, by, xi, yi, c, s, dx, dy, inv_dist):
+    """Body centre o, partner centre q and contact direction u of a defect of this kind, for a ball at
+    (bx, by) in direction (c, s), the inner race at (xi, yi), (dx, dy) * inv_dist the unit vector n
+    from the inner race to the ball: (ox, oy, qx, qy, ux, uy) (docs/model.md, "Outer-race defects",
+    "Inner-race defects", "Ball defects")."""
+    if kind == KIND_OUTER:  # the ball against the fixed outer race
+        return 0.0, 0.0, bx, by, c, s
+    if kind == KIND_INNER:  # the ball against the inner race, along n
+        return xi, yi, bx, by, dx * inv_dist, dy * inv_dist
+    if kind == KIND_BALL_OUT:  # the outer raceway (concave, centre 0) against the ball
+        return bx, by, 0.0, 0.0, c, s
+    return bx, by, xi, yi, -dx * inv_dist, -dy * inv_dist  # the inner raceway against the ball, along -n
+
+
+@nb.njit(inline="always")
+def partner_radius(kind, r_q, dr):
+    """R_q of a defect entry whose table radius is r_q: a race defect's partner is the ball, of its own
+    size (r_b plus its deviation dr); a ball defect's is a race, r_q as it is."""
+    if kind <= KIND_INNER:
+        return r_q + dr
+    return r_q
+
+
+@nb.njit(inline="always")
+def span_cross(sign, c1, s1, c2, s2):
+    """sign (d1 x d2): positive when direction d2 = (c2, s2) lies past d1 = (c1, s1) in the direction the
+    vertices are laid out (sign = GE_SIGN). The span test X_EN = span_cross(first vertex, u) and
+    X_EX = span_cross(u, last vertex), both positive inside."""
+    return sign * (c1 * s2 - s1 * c2)
+
+
+@nb.njit(inline="always")
+def arc_extremum(sign, c0, s0, c1, s1, ux, uy, ox, oy, r_face):
+    """Face extremum on an arc of radius r_face about the body centre (ox, oy) from direction (c0, s0) to
+    (c1, s1): at c = o + r_face u if the contact direction u lies strictly inside the arc, else clamped
+    to its start or end. Returns (at_start, at_end, interior, cx, cy)."""
+    after_start = span_cross(sign, c0, s0, ux, uy) > 0.0
+    before_end = span_cross(sign, ux, uy, c1, s1) > 0.0
+    return not after_start, not before_end, after_start & before_end, ox + r_face * ux, oy + r_face * uy
+
+
+@nb.njit(inline="always")
+def chord_extremum(x0, y0, x1, y1, qx, qy):
+    """Face extremum on a straight chord from (x0, y0) to (x1, y1), convex partner centred at (qx, qy):
+    the foot of the perpendicular, t = (q - a).(a' - a) / |a' - a|^2, at c = a + t (a' - a) if
+    0 < t < 1, else clamped to the start (t <= 0) or the end (t >= 1).
+    Returns (at_start, at_end, interior, cx, cy)."""
+    ex = x1 - x0
+    ey = y1 - y0
+    t = ((qx - x0) * ex + (qy - y0) * ey) / (ex * ex + ey * ey)
+    return t <= 0.0, t >= 1.0, (t > 0.0) & (t < 1.0), x0 + t * ex, y0 + t * ey
+
+
+@nb.njit(inline="always")
+def chord_extremum_concave(x0, y0, x1, y1, qx, qy):
+    """Face extremum on a straight chord, concave partner (the outer race against a ball defect): the
+    point farthest from q is always an end, the farther one (the start when they tie); no interior
+    contact. Returns (at_start, at_end, interior, cx, cy) as :func:`chord_extremum`."""
+    at_start = (x0 - qx) ** 2 + (y0 - qy) ** 2 >= (x1 - qx) ** 2 + (y1 - qy) ** 2
+    return at_start, not at_start, False, 0.0, 0.0
+
+
+@nb.njit(inline="always")
+def face_extremum(arc, concave, sign, x0, y0, c0, s0, x1, y1, c1, s1, r_face, ox, oy, ux, uy, qx, qy):
+    """Where the distance from the partner's centre q has its extremum on the face from vertex (x0, y0)
+    (direction (c0, s0) from the body centre) to vertex (x1, y1) (direction (c1, s1)): an arc of radius
+    r_face (:func:`arc_extremum`) or a chord (:func:`chord_extremum`, :func:`chord_extremum_concave`).
+    Returns (at_start, at_end, interior, cx, cy): clamped to the face's start, to its end, or inside it
+    at (cx, cy)."""
+    if arc:
+        return arc_extremum(sign, c0, s0, c1, s1, ux, uy, ox, oy, r_face)
+    if concave:
+        return chord_extremum_concave(x0, y0, x1, y1, qx, qy)
+    return chord_extremum(x0, y0, x1, y1, qx, qy)
+
+
+@nb.njit(inline="always")
+def _disc_against_point(qx, qy, cx, cy, r_partner, concave):
+    """The partner circle against the point (cx, cy): :func:`corner_contact`, :func:`surface_contact`."""
+    wx = qx - cx
+    wy = qy - cy
+    dist = np.sqrt(wx * wx + wy * wy)
+    pen = dist - r_partner if concave else r_partner - dist
+    return wx, wy, dist, pen
+
+
+@nb.njit(inline="always")
+def corner_contact(qx, qy, vx, vy, r_partner, concave):
+    """Corner contact: the partner circle (centre q, radius r_partner) against vertex (vx, vy), a contact
+    when the face before the vertex clamps to its end and the face after it to its start. Returns
+    w = q - v (from the contact towards the partner's centre), |w| and the deflection
+    r_partner - |w| (convex partner) or |w| - r_partner (concave)."""
+    return _disc_against_point(qx, qy, vx, vy, r_partner, concave)
+
+
+@nb.njit(inline="always")
+def surface_contact(qx, qy, cx, cy, r_partner, concave):
+    """Surface contact: the partner circle against a face at its interior extremum (cx, cy) (see
+    :func:`face_extremum`), where the face's normal passes through q. Returns (wx, wy, |w|, deflection)
+    as :func:`corner_contact`."""
+    return _disc_against_point(qx, qy, cx, cy, r_partner, concave)
+
+
+@nb.njit(inline="always")
+def contact_force(k_hertz, pen, wx, wy, dist):
+    """Hertz force q = K pen^1.5 of a contact with deflection pen > 0, and its vector q w / |w|: w points from
+    the contact to the partner's centre, so this is the force on the partner (the ball on a race defect, the
+    inner race at a ball defect's inner contact) and, for the concave outer race, the force on the ball."""
+    q = k_hertz * pen * np.sqrt(pen)
+    return q, q * wx / dist, q * wy / dist
+
+
+@nb.njit(inline="always")
+def distribute_force(kind, fx, fy, c, s, fr, fix, fiy):
+    """Add a contact force (fx, fy) on the partner's centre (see :func:`contact_force`) to the radial force
+    fr on the ball in direction (c, s) and the force (fix, fiy) on the inner race: a ball defect's inner
+    contact pushes the inner race and, reversed, the ball; the inner race takes the reaction of each
+    contact on an inner-race defect. Returns (fr, fix, fiy)."""
+    if kind == KIND_BALL_IN:
+        fx = -fx
+        fy = -fy
+    fr += fx * c + fy * s
+    if (kind == KIND_INNER) | (kind == KIND_BALL_IN):
+        fix -= fx
+        fiy -= fy
+    return fr, fix, fiy
+
+
+@nb.njit(inline="always")
+def max_by_role(role, x, entry, bottom, exit_):
+    """max(., x) into the one of (entry, bottom, exit_) of this role (ROLE_*)."""
+    if role == ROLE_ENTRY:
+        return max(entry, x), bottom, exit_
+    if role == ROLE_BOTTOM:
+        return entry, max(bottom, x), exit_
+    return entry, bottom, max(exit_, x)
+
+
+@nb.njit(inline="always")
+def add_by_role(role, x, entry, bottom, exit_):
+    """(. + x) into the one of (entry, bottom, exit_) of this role (ROLE_*)."""
+    if role == ROLE_ENTRY:
+        return entry + x, bottom, exit_
+    if role == ROLE_BOTTOM:
+        return entry, bottom + x, exit_
+    return entry, bottom, exit_ + x
+
+
 @nb.njit(**JIT)
 def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
     """Contacts of every active slot's ball with its defect entry (see
@@ -169,25 +331,26 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
     the inner race (raceway contacts only), and diagnostics into diag.
 
     Corrections, so that the vectorised ball loop stays free of defect work; a function of its own,
-    called once per right-hand side (inlined into it, its scalar code slowed the ball loop down 2x),
-    and written out in one body (see :func:`body_frame`).
+    called once per right-hand side (inlined into it, its scalar code slowed the ball loop down 2x). Its
+    geometry is in the scalar functions above, inlined; the array reads and writes stay in this one body
+    (see :func:`body_frame`).
     """
     nv = (Y.shape[0] - N_EXTRA) // 2
     ic = 2 * nv
     for k in range(slot.shape[0]):
         for l in range(LANES):
-            if slot[k, 2, l]:
-                j = slot[k, 0, l]
+            if slot[k, SLOT_ACTIVE, l]:
+                j = slot[k, SLOT_BALL, l]
                 W[W_MIN, j, l] = 1.0
                 W[W_MOUT, j, l] = 1.0
                 W[W_FR, j, l] = 0.0
                 W[W_TOUCH, j, l] = 0.0
     for k in range(slot.shape[0]):
         for l in range(LANES):
-            if not slot[k, 2, l]:
+            if not slot[k, SLOT_ACTIVE, l]:
                 continue
-            j = slot[k, 0, l]
-            e = slot[k, 1, l]
+            j = slot[k, SLOT_BALL, l]
+            e = slot[k, SLOT_ENTRY, l]
             kind = GE[e, GE_KIND, l]
             sign = GE[e, GE_SIGN, l]
             rho = P[RHO_NOM, l] + Y[3 + j, l]
@@ -199,22 +362,17 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
             bx = rho * c
             by = rho * s
             cr, sr = body_frame(kind, GE[e, GE_C0, l], GE[e, GE_S0, l], GE[e, GE_PHI0, l], GE[e, GE_RATE, l],
-                                Y[ic + 3, l], c, s)
-            type_b = kind == KIND_BALL_OUT  # the partner is concave (outer race): contacts at distance maxima
-            if kind == KIND_OUTER:
-                ox, oy, qx, qy, ux, uy = 0.0, 0.0, bx, by, c, s
-            elif kind == KIND_INNER:
-                ox, oy, qx, qy, ux, uy = xi, yi, bx, by, dx * inv_dist, dy * inv_dist
-            elif kind == KIND_BALL_OUT:
-                ox, oy, qx, qy, ux, uy = bx, by, 0.0, 0.0, c, s
-            else:
-                ox, oy, qx, qy, ux, uy = bx, by, xi, yi, -dx * inv_dist, -dy * inv_dist
-            n_v = int(GE[e, GE_NV, l])
-            px, py, pc, ps = _vertex(GV[e, 0, V_C, l], GV[e, 0, V_S, l], GV[e, 0, V_R, l], ox, oy, cr, sr)
-            last = n_v - 1
-            _, _, lc, ls = _vertex(GV[e, last, V_C, l], GV[e, last, V_S, l], GV[e, last, V_R, l], ox, oy, cr, sr)
-            x_en = sign * (pc * uy - ps * ux)
-            x_ex = sign * (ux * ls - uy * lc)
+                                Y[ic + PHASE_ROW, l], c, s)
+            concave = kind == KIND_BALL_OUT  # the partner is the outer race: contacts at distance maxima
+            ox, oy, qx, qy, ux, uy = defect_partner(kind, bx, by, xi, yi, c, s, dx, dy, inv_dist)
+            n_vert = int(GE[e, GE_NV, l])
+            last = n_vert - 1
+            # (x0, y0), direction (c0, s0): the start vertex of the face at hand, (x1, y1, c1, s1) its end
+            x0, y0, c0, s0 = _vertex(GV[e, 0, V_C, l], GV[e, 0, V_S, l], GV[e, 0, V_R, l], ox, oy, cr, sr)
+            _, _, c_last, s_last = _vertex(GV[e, last, V_C, l], GV[e, last, V_S, l], GV[e, last, V_R, l],
+                                           ox, oy, cr, sr)
+            x_en = span_cross(sign, c0, s0, ux, uy)
+            x_ex = span_cross(sign, ux, uy, c_last, s_last)
             diag[k, X_EN, l] = x_en
             diag[k, X_EX, l] = x_ex
             if not ((x_en > 0.0) & (x_ex > 0.0)):
@@ -227,109 +385,57 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
             else:
                 W[W_MIN, j, l] = 0.0
                 d_any = Y[3 + j, l] + dr  # the outer raceway's
-            rq = GE[e, GE_RQ, l]
-            if kind <= KIND_INNER:  # the partner is this ball, of its own size (a ball defect's is a race)
-                rq += dr
-            kh = GE[e, GE_K, l]
-            best0, best1, best2 = OUTSIDE, OUTSIDE, OUTSIDE
-            q0, q1, q2 = 0.0, 0.0, 0.0
+            r_partner = partner_radius(kind, GE[e, GE_RQ, l], dr)
+            k_hertz = GE[e, GE_K, l]
+            pen_en, pen_bot, pen_ex = OUTSIDE, OUTSIDE, OUTSIDE  # the largest deflection of each role
+            q_en, q_bot, q_ex = 0.0, 0.0, 0.0  # the Hertz force sum of each role
             fr = 0.0
             fix = 0.0
             fiy = 0.0
             end_prev = True  # the raceway before the first vertex clamps to it: the direction is inside the span
-            nx, ny, nc, ns = px, py, pc, ps
-            for v in range(n_v):
-                # face v -> v + 1: does its distance extremum clamp to its start or end, or lie inside it?
-                cx = 0.0
-                cy = 0.0
-                inner_face = False
-                at_start = True  # past the last vertex: the raceway after it clamps to its start
-                at_end = False
+            x1, y1, c1, s1 = x0, y0, c0, s0
+            for v in range(n_vert):
+                # face v -> v + 1 (past the last vertex: the raceway after it, which clamps to its start)
+                at_start, at_end, interior, cx, cy = True, False, False, 0.0, 0.0
                 if v < last:
-                    nx, ny, nc, ns = _vertex(GV[e, v + 1, V_C, l], GV[e, v + 1, V_S, l], GV[e, v + 1, V_R, l],
+                    x1, y1, c1, s1 = _vertex(GV[e, v + 1, V_C, l], GV[e, v + 1, V_S, l], GV[e, v + 1, V_R, l],
                                              ox, oy, cr, sr)
-                    if GV[e, v, F_ARC, l] > 0.0:
-                        after_start = sign * (pc * uy - ps * ux) > 0.0
-                        before_end = sign * (ux * ns - uy * nc) > 0.0
-                        at_start = not after_start
-                        at_end = not before_end
-                        inner_face = after_start & before_end
-                        cx = ox + GV[e, v, V_R, l] * ux
-                        cy = oy + GV[e, v, V_R, l] * uy
-                    else:
-                        ex = nx - px
-                        ey = ny - py
-                        if type_b:
-                            at_start = (px - qx) ** 2 + (py - qy) ** 2 >= (nx - qx) ** 2 + (ny - qy) ** 2
-                            at_end = not at_start
-                        else:
-                            t = ((qx - px) * ex + (qy - py) * ey) / (ex * ex + ey * ey)
-                            at_start = t <= 0.0
-                            at_end = t >= 1.0
-                            inner_face = (t > 0.0) & (t < 1.0)
-                            cx = px + t * ex
-                            cy = py + t * ey
-                for part in range(2):  # the vertex v, then the face's interior
-                    if part == 0:
-                        if not (end_prev & at_start):
-                            continue
-                        wx = qx - px
-                        wy = qy - py
+                    at_start, at_end, interior, cx, cy = face_extremum(
+                        GV[e, v, F_ARC, l] > 0.0, concave, sign, x0, y0, c0, s0, x1, y1, c1, s1,
+                        GV[e, v, V_R, l], ox, oy, ux, uy, qx, qy)
+                corner = end_prev & at_start
+                if corner | interior:  # at most one: a face clamped to its start has no interior extremum
+                    if corner:  # vertex v, between two faces clamped to it
                         role = GV[e, v, V_ROLE, l]
+                        wx, wy, dist, pen = corner_contact(qx, qy, x0, y0, r_partner, concave)
                     else:
-                        if not inner_face:
-                            continue
-                        wx = qx - cx
-                        wy = qy - cy
                         role = GV[e, v, F_ROLE, l]
-                    dist = np.sqrt(wx * wx + wy * wy)
-                    pen = dist - rq if type_b else rq - dist
-                    if role == ROLE_ENTRY:
-                        best0 = max(best0, pen)
-                    elif role == ROLE_BOTTOM:
-                        best1 = max(best1, pen)
-                    else:
-                        best2 = max(best2, pen)
+                        wx, wy, dist, pen = surface_contact(qx, qy, cx, cy, r_partner, concave)
+                    pen_en, pen_bot, pen_ex = max_by_role(role, pen, pen_en, pen_bot, pen_ex)
                     if pen > 0.0:
-                        q = kh * pen * np.sqrt(pen)
-                        if role == ROLE_ENTRY:
-                            q0 += q
-                        elif role == ROLE_BOTTOM:
-                            q1 += q
-                        else:
-                            q2 += q
-                        # (wx, wy) / dist points from the contact to the partner's centre: the force on
-                        # the query body (ball on a race defect, inner race on a ball defect's inner
-                        # contact) and, for a concave partner, the force on the ball
-                        fx = q * wx / dist
-                        fy = q * wy / dist
-                        if kind == KIND_BALL_IN:
-                            fx = -fx
-                            fy = -fy
-                        fr += fx * c + fy * s
-                        if (kind == KIND_INNER) | (kind == KIND_BALL_IN):
-                            fix -= fx
-                            fiy -= fy
+                        q, fx, fy = contact_force(k_hertz, pen, wx, wy, dist)
+                        q_en, q_bot, q_ex = add_by_role(role, q, q_en, q_bot, q_ex)
+                        fr, fix, fiy = distribute_force(kind, fx, fy, c, s, fr, fix, fiy)
                 end_prev = at_end
-                px, py, pc, ps = nx, ny, nc, ns
+                x0, y0, c0, s0 = x1, y1, c1, s1
             W[W_FR, j, l] += fr
-            if (q0 > 0.0) | (q1 > 0.0) | (q2 > 0.0):
+            if (q_en > 0.0) | (q_bot > 0.0) | (q_ex > 0.0):
                 W[W_TOUCH, j, l] = 1.0
             dY[nv, l] += fix
             dY[nv + 1, l] += fiy
-            diag[k, D_EN, l] = best0
-            diag[k, D_BOT, l] = best1
-            diag[k, D_EX, l] = best2
-            diag[k, D_ANY, l] = max(max(best0, best1), max(best2, d_any))
-            diag[k, Q_EN, l] = q0
-            diag[k, Q_BOT, l] = q1
-            diag[k, Q_EX, l] = q2
+            diag[k, D_EN, l] = pen_en
+            diag[k, D_BOT, l] = pen_bot
+            diag[k, D_EX, l] = pen_ex
+            diag[k, D_ANY, l] = max(max(pen_en, pen_bot), max(pen_ex, d_any))
+            diag[k, Q_EN, l] = q_en
+            diag[k, Q_BOT, l] = q_bot
+            diag[k, Q_EX, l] = q_ex
     # The ball loop gave every ball its raceway contacts: take back those a defect replaced, add the
     # defects' forces, and damp while the ball touches anything (once per ball: applying resets its rows).
     for k in range(slot.shape[0]):
         for l in range(LANES):
-            j = slot[k, 0, l]
-            if not slot[k, 2, l]:
+            j = slot[k, SLOT_BALL, l]
+            if not slot[k, SLOT_ACTIVE, l]:
                 continue
             m_in = W[W_MIN, j, l]
             m_out = W[W_MOUT, j, l]
@@ -372,7 +478,8 @@ def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
     GE, GV : ndarray
         Defect entries and their vertices (module docstring).
     slot : ndarray of int64, shape (n_slot, 3, L)
-        (ball, entry, active): the pairs that may touch a defect during this step are active.
+        (ball, entry, active) (rows SLOT_BALL, SLOT_ENTRY, SLOT_ACTIVE): the pairs that may touch a defect
+        during this step are active.
     dY : ndarray, shape (n_states, L)
         Output: derivative.
     diag : ndarray, shape (n_slot, N_DIAG, L)
@@ -426,7 +533,7 @@ def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
     active = 0
     for k in range(slot.shape[0]):
         for l in range(LANES):
-            active += slot[k, 2, l]
+            active += slot[k, SLOT_ACTIVE, l]
     if active:  # the call itself costs ~20 % of a right-hand side (reference counts of its arrays)
         defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W)
     for l in range(LANES):
