@@ -40,6 +40,15 @@ from scipy.optimize import brentq
 
 from spallsim._validate import check_choice, check_positive, check_range
 from spallsim.gen import Bearing, Case, Dynamics, Operating, OuterRaceDefect, SensorParams, sensor, simulate_batch
+from spallsim.models.eq17 import contact_speed_m_s, defect_length_from_events, eq17_length_mm
+
+__all__ = [
+    "BASES", "NO_PASS", "TABLE_BEARINGS", "TABLE_FS_HZ", "TABLE_GRID", "TIMING_TABLE_PATH", "BallPath", "PassTiming",
+    "ball_path", "bottom_contact_length_mm", "break_length_mm", "build_timing_table", "contact_speed_m_s",
+    "corrected_length_mm", "defect_length_from_events", "detect_pass_timing", "engine_impact_fractions",
+    "eq17_length_mm", "floor_length_mm", "impact_fraction", "liftoff_length_mm", "path_impact_fraction",
+    "static_deflections_m", "time_pass", "timing_calibration", "write_timing_tables",
+]
 
 #: Engine impact-position tables (package data), one per catalog bearing; regenerate with write_timing_tables.
 TIMING_TABLE_PATH = Path(__file__).with_name("data") / "timing_correction.json"
@@ -58,84 +67,6 @@ _CALIBRATION_PASSES = 4.3  # window length in passes: detect_pass_timing needs m
 _BURST_S = 0.2e-3  # the impact's envelope is smoothed over this long before its peak is taken
 _STRAY = 0.3  # a signal-basis fraction this far from the events' is a mis-detection (of the span) [-]
 _EDGE = 0.25  # relative half-width of the band-pass filters' raised-cosine edges
-
-
-# --------------------------------------------------------------------------------------------------------------
-# Eq. 17
-# --------------------------------------------------------------------------------------------------------------
-
-def contact_speed_m_s(rpm, pitch_diameter_mm, ball_diameter_mm):
-    """Speed of the ball's contact point over the outer race, v = pi f_r (D_p^2 - D_b^2) / (2 D_p) [m/s].
-
-    Parameters
-    ----------
-    rpm : float or array_like
-        Shaft speed [rev/min]; f_r = rpm / 60 [Hz]. With a slipping cage use the effective speed, 60 x the
-        measured pass rate over the BPFO order.
-    pitch_diameter_mm, ball_diameter_mm : float
-        D_p and D_b [mm].
-
-    Returns
-    -------
-    float or ndarray
-        v [m/s] (docs/model.md, "The timing rule (eq. 17)"): the cage speed times r_o, zero contact angle.
-    """
-    dp, db = pitch_diameter_mm, ball_diameter_mm
-    return np.asarray(rpm, dtype=float) / 60.0 * math.pi * (dp * dp - db * db) / (2.0 * dp) * 1e-3
-
-
-def eq17_length_mm(t_i_samples: npt.ArrayLike, rpm: float, pitch_diameter_mm: float, ball_diameter_mm: float,
-                   fs_hz: float) -> Any:
-    """Defect length from the entry-to-impact time, paper eq. 17 [mm].
-
-    Parameters
-    ----------
-    t_i_samples : float or array_like
-        Time from the entry event (start of the low-frequency de-stressing) to the exit impact,
-        in samples at ``fs_hz``.
-    rpm : float
-        Shaft speed [rev/min]; f_r = rpm / 60 [Hz].
-    pitch_diameter_mm, ball_diameter_mm : float
-        D_p and D_b [mm].
-    fs_hz : float
-        Sampling rate [Hz].
-
-    Returns
-    -------
-    float or ndarray
-        l [mm].
-
-    Notes
-    -----
-    l = T_i pi f_r (D_p^2 - D_b^2) / (D_p f_s). The contact point moves over the outer race at
-    v = pi f_r (D_p^2 - D_b^2) / (2 D_p) (docs/model.md, "The timing rule (eq. 17)"), so l = 2 v T: the rule
-    assumes the impact comes when the ball centre is half-way through the defect.
-    """
-    fr = check_positive("rpm", rpm) / 60.0
-    dp = check_positive("pitch_diameter_mm", pitch_diameter_mm)
-    db = check_positive("ball_diameter_mm", ball_diameter_mm)
-    return np.asarray(t_i_samples) * math.pi * fr * (dp * dp - db * db) / (dp * check_positive("fs_hz", fs_hz))
-
-
-def defect_length_from_events(t_entry: npt.ArrayLike, t_exit_impact: npt.ArrayLike, bearing: Bearing,
-                              rpm: float) -> Any:
-    """Eq. 17 applied to ground-truth event times [mm].
-
-    Parameters
-    ----------
-    t_entry, t_exit_impact : float or array_like
-        Entry and first exit-edge contact times of a ball pass [s] (``SimulationResult.events``).
-    bearing : spallsim.gen.Bearing
-    rpm : float
-        Shaft speed [rev/min].
-
-    Returns
-    -------
-    float or ndarray
-        Eq. 17's length [mm]; NaN where an event is missing.
-    """
-    dt = np.asarray(t_exit_impact, dtype=float) - np.asarray(t_entry, dtype=float)
-    return eq17_length_mm(dt, rpm, bearing.pitch_diameter_mm, bearing.ball_diameter_mm, 1.0)
 
 
 # --------------------------------------------------------------------------------------------------------------
