@@ -12,9 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from spallsim.gen import Bearing, Case, Operating, OuterRaceDefect
+from spallsim.gen import BallDefect, Bearing, Case, InnerRaceDefect, Operating, OuterRaceDefect, rounded_profile
 from spallsim.gen import equations as eq
-from spallsim.gen import simulation as sim
+from spallsim.gen.defects import roles
+from spallsim.gen.packing import _KernelInputs
 
 RNG_SEED = 15
 KINDS = (float(eq.KIND_OUTER), float(eq.KIND_INNER), float(eq.KIND_BALL_OUT), float(eq.KIND_BALL_IN))
@@ -279,7 +280,7 @@ def test_rectangular_outer_race_defect_gives_exactly_the_papers_contacts():
     where = [(0.5, 0.02e-3), (0.5, 0.05e-3), (0.05, 0.01e-3), (0.97, 0.03e-3),
              (0.5, DEPTH + 1e-5), (0.02, 0.01e-3), (0.95, DEPTH + 2e-6), (1.2, 0.01e-3)]
     cases = [Case(B, OuterRaceDefect(x * 1e3, DEPTH * 1e3), Operating(1200, 1000)) for x in lengths]
-    ki = sim._KernelInputs.of(cases, 0.1)
+    ki = _KernelInputs.of(cases, 0.1)
     nb_ = B.n_balls
     nv = 3 + nb_
     r_o, r_b, r_i = B.r_outer_m, B.r_ball_m, B.r_inner_m
@@ -387,14 +388,11 @@ _PROFILES = {"rectangular": ((0, 0), (0, 1), (1, 1), (1, 0)), "sloped": ((0, 0),
 @pytest.mark.parametrize("profile", list(_PROFILES))
 @pytest.mark.parametrize("where", ["outer", "inner", "ball_out", "ball_in"])
 def test_defect_pass_contacts_are_the_local_extrema_of_the_distance(where, profile):
-    from spallsim.gen import BallDefect, InnerRaceDefect, rounded_profile
-    from spallsim.gen.defects import roles
-
     prof = _PROFILES[profile] or rounded_profile(9)
     length, depth = 2.0e-3, 0.2e-3
     make = {"outer": OuterRaceDefect, "inner": InnerRaceDefect, "ball_out": BallDefect, "ball_in": BallDefect}
     defect = make[where](length * 1e3, depth * 1e3, profile=prof)
-    ki = sim._KernelInputs.of([Case(B, defect, Operating(1200, 1000))] * eq.LANES, 0.1)
+    ki = _KernelInputs.of([Case(B, defect, Operating(1200, 1000))] * eq.LANES, 0.1)
     entry = 1 if where == "ball_in" else 0
     nb_ = B.n_balls
     nv = 3 + nb_
