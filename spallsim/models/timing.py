@@ -19,25 +19,17 @@ residual, on two bases: the ground-truth events, and the impact as :func:`detect
 sensor (the burst builds up after the first contact). The estimator that measures T_i on a signal is
 :class:`TimingRuleEstimator` (scikit-learn, built when first asked for).
 
-Lengths are arc lengths at the outer-race radius r_o; x below is the ball centre's travel since entry, in the
-same measure, and z its radial sink (outward) from the position where it would just touch an intact race.
+This module gathers the four parts, each in its own module: :mod:`~spallsim.models.eq17` (the rule),
+:mod:`~spallsim.models.ball_path` (the path model and its regime boundaries), :mod:`~spallsim.models.pass_detection`
+(the passes and their timing on a signal) and :mod:`~spallsim.models.engine_calibration` (the engine's impact
+position, its stored tables, :func:`corrected_length_mm`).
+
+Lengths are arc lengths at the outer-race radius r_o; x is the ball centre's travel since entry, in the same
+measure, and z its radial sink (outward) from the position where it would just touch an intact race.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import functools
-import json
-import math
-from pathlib import Path
-from typing import Any
-
-import numpy as np
-import numpy.typing as npt
-from scipy.interpolate import RegularGridInterpolator
-
-from spallsim._validate import check_choice
-from spallsim.gen import Bearing, Case, Dynamics, Operating, OuterRaceDefect, SensorParams, sensor, simulate_batch
 from spallsim.models.ball_path import (
     BallPath,
     ball_path,
@@ -47,6 +39,19 @@ from spallsim.models.ball_path import (
     liftoff_length_mm,
     path_impact_fraction,
     static_deflections_m,
+)
+from spallsim.models.engine_calibration import (
+    BASES,
+    TABLE_BEARINGS,
+    TABLE_FS_HZ,
+    TABLE_GRID,
+    TIMING_TABLE_PATH,
+    build_timing_table,
+    corrected_length_mm,
+    engine_impact_fractions,
+    impact_fraction,
+    timing_calibration,
+    write_timing_tables,
 )
 from spallsim.models.eq17 import contact_speed_m_s, defect_length_from_events, eq17_length_mm
 from spallsim.models.pass_detection import NO_PASS, PassTiming, detect_pass_timing, time_pass
@@ -58,270 +63,3 @@ __all__ = [
     "eq17_length_mm", "floor_length_mm", "impact_fraction", "liftoff_length_mm", "path_impact_fraction",
     "static_deflections_m", "time_pass", "timing_calibration", "write_timing_tables",
 ]
-
-#: Engine impact-position tables (package data), one per catalog bearing; regenerate with write_timing_tables.
-TIMING_TABLE_PATH = Path(__file__).with_name("data") / "timing_correction.json"
-#: The table's grid: lengths [mm] (log-spaced), shaft speeds [rpm], radial loads [N], defect depths [mm].
-TABLE_GRID = {
-    "length_mm": tuple(float(v) for v in np.round(np.geomspace(0.1, 12.0, 40), 5)),
-    "rpm": (300.0, 600.0, 900.0, 1200.0, 1500.0, 1800.0, 2400.0, 3600.0),
-    "load_n": (250.0, 500.0, 1000.0, 2000.0, 4000.0),
-    "depth_mm": (0.1, 0.2, 0.3, 0.4),
-}
-TABLE_BEARINGS = ("6205", "6203")
-#: What T_i is measured on: the engine's events, or the signal at the sensor (see engine_impact_fractions).
-BASES = ("events", "signal")
-TABLE_FS_HZ = 48000.0  # the rate the signal-based fractions are measured at (the events come from the engine's grid)
-_CALIBRATION_PASSES = 4.3  # window length in passes: detect_pass_timing needs min_passes + 1
-_STRAY = 0.3  # a signal-basis fraction this far from the events' is a mis-detection (of the span) [-]
-
-
-# --------------------------------------------------------------------------------------------------------------
-# The engine's impact position: multi-pass engine windows, the stored table, its inversion
-# --------------------------------------------------------------------------------------------------------------
-
-def engine_impact_fractions(bearing, length_mm, rpm, loads_n, depths_mm, dynamics=None):
-    """Where the exit impact falls in the engine, x_i / L = v T_i / L, for one length and speed [-].
-
-    Parameters
-    ----------
-    bearing : spallsim.gen.Bearing
-    length_mm : float
-        Defect length [mm].
-    rpm : float
-        Shaft speed [rev/min] (no cage slip).
-    loads_n, depths_mm : sequence of float
-        Radial loads [N] and defect depths [mm]; every combination is simulated, in one engine batch.
-    dynamics : spallsim.gen.Dynamics, optional
-
-    Returns
-    -------
-    events, signal : ndarray, shape (len(loads_n), len(depths_mm))
-        T_i v / L over a window of _CALIBRATION_PASSES passes, v the contact speed (:func:`contact_speed_m_s`);
-        eq. 17 assumes 1/2. ``events``: T_i from the entry (phi = phi_en) to the first exit-edge contact,
-        averaged over the complete passes, 0 below the floor. ``signal``: T_i as :func:`detect_pass_timing`
-        measures it on the window's noise-free signal at the sensor (the default
-        :class:`~spallsim.gen.SensorParams` chain at 48 kHz): the burst a sensor sees grows from the first
-        contact over several ball-race rattles, for longer at low speed. Where even the noise-free signal
-        shows no burst, below the floor, or a stray detection, it is the ``events`` value (:func:`_observable`).
-    """
-    dyn = dynamics or Dynamics()
-    cases = [Case(bearing, OuterRaceDefect(length_mm, d), Operating(rpm, w), dyn) for w in loads_n for d in depths_mm]
-    bpfo = bearing.fault_frequencies(rpm).bpfo_hz
-    v = float(contact_speed_m_s(rpm, bearing.pitch_diameter_mm, bearing.ball_diameter_mm))
-    events, signal = [], []
-    for r in simulate_batch(cases, _CALIBRATION_PASSES / bpfo, TABLE_FS_HZ):
-        ev = r.events.dropna(subset=["t_entry", "t_exit"])
-        events.append(np.mean(ev["t_exit_impact"] - ev["t_entry"]))
-        signal.append(detect_pass_timing(_sensor_response(r.acceleration, TABLE_FS_HZ), TABLE_FS_HZ, bpfo).t_i_s)
-    shape = (len(loads_n), len(depths_mm))
-    events, signal = ((np.asarray(t) * v / (1e-3 * length_mm)).reshape(shape) for t in (events, signal))
-    return events, _observable(events, signal)
-
-
-def _observable(events: np.ndarray, signal: np.ndarray) -> np.ndarray:
-    """The signal-basis fraction, defined everywhere: clipped to [0, 1], and the events' value where the
-    noise-free signal shows no burst, below the floor (what the signal shows there is not the exit impact), or
-    more than _STRAY of the span from the first contact (the detector took the entry's burst or a late rattle)."""
-    s = np.clip(signal, 0.0, 1.0)
-    return np.where(np.isnan(s) | (events == 0.0) | (np.abs(s - events) > _STRAY), events, s)
-
-
-def _sensor_response(acceleration_m_s2: np.ndarray, fs_hz: float) -> np.ndarray:
-    """The default sensor chain's noise-free response: transmission path, then accelerometer [g]."""
-    p = SensorParams()
-    at_mount = sensor.transmission_path(acceleration_m_s2, fs_hz, p.path_modes())
-    return sensor.accelerometer(at_mount, fs_hz, p.accel_resonance_hz, p.accel_damping, p.highpass_hz)
-
-
-def build_timing_table(bearing, grid=None, dynamics=None, progress=False) -> dict:
-    """The engine's impact fractions on a grid of lengths, speeds, loads and depths (one bearing).
-
-    Parameters
-    ----------
-    bearing : spallsim.gen.Bearing
-    grid : dict, optional
-        ``length_mm``, ``rpm``, ``load_n``, ``depth_mm`` sequences; :data:`TABLE_GRID` by default.
-    dynamics : spallsim.gen.Dynamics, optional
-        The ``"paper"`` preset by default (the stored tables use it).
-    progress : bool
-        Show a progress bar (tqdm).
-
-    Returns
-    -------
-    dict
-        ``bearing`` and ``dynamics`` (their fields), ``grid``, and ``impact_fraction``: for each basis of
-        :func:`engine_impact_fractions` (``events``, ``signal``) nested lists indexed
-        [length][rpm][load][depth], 4 decimals.
-    """
-    from tqdm.auto import tqdm
-
-    g = {k: [float(v) for v in (grid or TABLE_GRID)[k]] for k in TABLE_GRID}
-    dyn = dynamics or Dynamics()
-    frac = np.empty((len(BASES),) + tuple(len(g[k]) for k in TABLE_GRID))
-    points = [(i, j) for i in range(len(g["length_mm"])) for j in range(len(g["rpm"]))]
-    for i, j in tqdm(points, desc=f"timing table {bearing.name}", disable=not progress):
-        frac[:, i, j] = engine_impact_fractions(bearing, g["length_mm"][i], g["rpm"][j], g["load_n"],
-                                                g["depth_mm"], dyn)
-    return {"bearing": dataclasses.asdict(bearing), "dynamics": dataclasses.asdict(dyn), "grid": g,
-            "impact_fraction": {basis: np.round(f, 4).tolist() for basis, f in zip(BASES, frac, strict=True)}}
-
-
-def write_timing_tables(path=TIMING_TABLE_PATH, bearings=TABLE_BEARINGS, progress=True) -> Path:
-    """Regenerate the stored impact-position tables from the engine (package data) [~1 min per bearing].
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        JSON file to write, atomically; its folder is created.
-    bearings : sequence of str
-        Catalog names.
-    progress : bool
-
-    Returns
-    -------
-    pathlib.Path
-    """
-    from spallsim import __version__
-    from spallsim.datasets import write_text_atomic
-
-    tables = {name: build_timing_table(Bearing.from_catalog(name), progress=progress) for name in bearings}
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    doc = {"about": "spallsim engine: exit impact position x_i / L of a single ball pass, from the events and "
-                    "as time_pass measures it at the sensor; spallsim.models.timing.write_timing_tables "
-                    "regenerates it", "spallsim_version": __version__, "tables": tables}
-    return write_text_atomic(path, json.dumps(doc, separators=(",", ":")))
-
-
-class _Calibration:
-    """The engine's impact fraction, interpolated: the path model plus the engine's residual on the table grid."""
-
-    def __init__(self, table: dict):
-        g = table["grid"]
-        self.bearing = Bearing(**table["bearing"])
-        self.dynamics = Dynamics(**table["dynamics"])
-        self.lengths = np.asarray(g["length_mm"])
-        self.axes = [np.log(self.lengths), np.log(g["rpm"]), np.log(g["load_n"]), np.asarray(g["depth_mm"])]
-        model = np.stack([np.stack([path_impact_fraction(self.lengths, ball_path(self.bearing, r, w, self.dynamics))
-                                    for w in g["load_n"]], axis=-1) for r in g["rpm"]], axis=1)[..., None]
-        # the model carries the floor's position and the rolling-over regime almost exactly, so what is
-        # interpolated between loads and speeds is a small, smooth residual
-        self._residual = {basis: RegularGridInterpolator(self.axes, np.asarray(f) - model, bounds_error=False)
-                          for basis, f in table["impact_fraction"].items()}
-
-    def fraction(self, length_mm, rpm, load_n, depth_mm, basis="events") -> np.ndarray:
-        """x_i / L at the given lengths [mm] and one operating point; clipped to the grid's edges."""
-        lengths = np.asarray(length_mm, dtype=float)
-        point = [np.log(np.clip(lengths, self.lengths[0], self.lengths[-1]))]
-        point += [np.full_like(lengths, np.clip(v, a[0], a[-1]))
-                  for v, a in zip((math.log(rpm), math.log(load_n), depth_mm), self.axes[1:], strict=True)]
-        model = path_impact_fraction(lengths, ball_path(self.bearing, rpm, load_n, self.dynamics))
-        frac = np.clip(model + self._residual[basis](np.stack(point, axis=-1)), 0.0, 1.0)
-        # between two loads of the grid the residual would blur the floor: below it there is no delay
-        return np.where(lengths < floor_length_mm(self.bearing, load_n, self.dynamics), 0.0, frac)
-
-
-def _bearing_key(bearing) -> tuple:
-    """The geometry without the name, floats to 9 significant digits (a row's columns may have been rounded)."""
-    return tuple((k, float(f"{v:.9g}") if isinstance(v, float) else v)
-                 for k, v in dataclasses.asdict(bearing).items() if k != "name")
-
-
-@functools.cache
-def _stored_tables() -> dict:
-    return json.loads(TIMING_TABLE_PATH.read_text(encoding="utf-8"))["tables"]
-
-
-@functools.lru_cache(maxsize=16)
-def _calibration_for(key: tuple, dynamics: Dynamics) -> _Calibration:
-    for table in _stored_tables().values():
-        stored = Bearing(**table["bearing"])
-        if _bearing_key(stored) == key and Dynamics(**table["dynamics"]) == dynamics:
-            return _Calibration(table)
-    # another geometry or preset: the same table, computed now from the engine (a few minutes, once per process)
-    return _Calibration(build_timing_table(Bearing(**dict(key)), dynamics=dynamics))
-
-
-def timing_calibration(bearing, dynamics=None) -> _Calibration:
-    """The engine impact-position calibration of ``bearing``: stored for the catalog bearings, else computed."""
-    return _calibration_for(_bearing_key(bearing), dynamics or Dynamics())
-
-
-def impact_fraction(length_mm, rpm, load_n, depth_mm, bearing, basis="events", dynamics=None) -> np.ndarray:
-    """The engine's exit-impact position x_i / L at one operating point [-].
-
-    Parameters
-    ----------
-    length_mm : float or array_like
-        Defect lengths [mm], up to 12.
-    rpm, load_n, depth_mm : float
-        Shaft speed [rev/min], radial load [N], defect depth [mm]; clipped to the table's grid (300-3600 rpm,
-        250-4000 N, 0.1-0.4 mm).
-    bearing : spallsim.gen.Bearing
-    basis : {"events", "signal"}
-        The first exit-edge contact, or the impact as :func:`time_pass` sees it at the sensor
-        (:func:`engine_impact_fractions`).
-    dynamics : spallsim.gen.Dynamics, optional
-
-    Returns
-    -------
-    ndarray
-        Eq. 17 assumes 1/2; see :func:`corrected_length_mm`.
-    """
-    check_choice("basis", basis, BASES)
-    return timing_calibration(bearing, dynamics).fraction(length_mm, rpm, load_n, depth_mm, basis)
-
-
-def corrected_length_mm(t_i_s: npt.ArrayLike, rpm: npt.ArrayLike, load_n: npt.ArrayLike, depth_mm: npt.ArrayLike,
-                        bearing: Bearing, basis: str = "events", dynamics: Dynamics | None = None) -> Any:
-    """Defect length from the entry-to-impact time with the engine's impact position [mm].
-
-    Parameters
-    ----------
-    t_i_s : float or array_like
-        Entry-to-exit-impact time T_i [s].
-    rpm : float or array_like
-        Shaft speed [rev/min]; with a slipping cage, the effective speed (see :func:`contact_speed_m_s`).
-    load_n, depth_mm : float or array_like
-        Radial load [N] and defect depth [mm] (the depth matters beyond the break length only).
-    bearing : spallsim.gen.Bearing
-    basis : {"events", "signal"}
-        What T_i was measured on (:func:`impact_fraction`): ground-truth events, or a signal with
-        :func:`detect_pass_timing`.
-    dynamics : spallsim.gen.Dynamics, optional
-
-    Returns
-    -------
-    float or ndarray
-        L solving L f(L) = v T_i, with f the engine's impact fraction (:func:`impact_fraction`) and v the
-        contact speed: eq. 17 with the engine's impact position instead of one half (the special case
-        f = 1/2). A T_i at or below the floor's (no impact delay) gives the floor, an upper bound; NaN where
-        T_i is NaN or beyond the table's 12 mm.
-    """
-    check_choice("basis", basis, BASES)
-    cal = timing_calibration(bearing, dynamics)
-    t, r, w, d = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (t_i_s, rpm, load_n, depth_mm)))
-    out = np.full(t.shape, np.nan)
-    grid = np.geomspace(0.05, cal.lengths[-1], 400)
-    for i in np.ndindex(t.shape):
-        if np.isfinite(t[i]):
-            reach = _isotonic(grid * cal.fraction(grid, r[i], w[i], d[i], basis))  # L f(L), made monotone
-            delayed = reach > 1e-6
-            v_t = 1e3 * float(contact_speed_m_s(r[i], bearing.pitch_diameter_mm, bearing.ball_diameter_mm)) * t[i]
-            out[i] = np.interp(v_t, reach[delayed], grid[delayed], left=grid[delayed][0], right=np.nan)
-    return out if out.ndim else float(out)
-
-
-def _isotonic(y: np.ndarray) -> np.ndarray:
-    """The non-decreasing least-squares fit to y (pool adjacent violators): an isolated stray value of the
-    table moves it by its share of a block, where a running maximum or minimum would follow it."""
-    means, sizes = [], []
-    for v in y:
-        means.append(float(v))
-        sizes.append(1)
-        while len(means) > 1 and means[-2] > means[-1]:
-            n = sizes[-2] + sizes[-1]
-            means[-2] = (means[-2] * sizes[-2] + means[-1] * sizes[-1]) / n
-            sizes[-2] = n
-            del means[-1], sizes[-1]
-    return np.repeat(means, sizes)
