@@ -1,16 +1,18 @@
-"""The timing rule (paper eq. 17), its detector on the signal and the engine's correction (models/timing.py)."""
+"""The timing rule (paper eq. 17), its detector on the signal and the engine's correction (models/timing.py and the
+modules it gathers: eq17.py, ball_path.py, pass_detection.py, engine_calibration.py)."""
 
 import functools
 import json
+import warnings
 
 import numpy as np
 import pandas as pd
 import pytest
 from sklearn.base import clone
 
-from spallsim.gen import Bearing, Case, Operating, OuterRaceDefect, SensorParams, measure, simulate_batch
+from spallsim.gen import Bearing, Case, Dynamics, Operating, OuterRaceDefect, SensorParams, measure, simulate_batch
 from spallsim.gen.simulation import EVENT_COLUMNS
-from spallsim.models import timing, timing_rule
+from spallsim.models import engine_calibration, timing, timing_rule
 from spallsim.models.timing_study import engine_boundary_mm, error_table, estimates, regime, sweep_rows
 
 B = Bearing.from_catalog("6205")
@@ -125,6 +127,30 @@ def test_stored_table_matches_the_engine():
     events, signal = timing.engine_impact_fractions(B, g["length_mm"][i], 1200.0, [g["load_n"][k]], g["depth_mm"])
     np.testing.assert_allclose(events[0], table["impact_fraction"]["events"][i][j][k], atol=2e-3)
     np.testing.assert_allclose(signal[0], table["impact_fraction"]["signal"][i][j][k], atol=1e-2)
+
+
+def test_a_bearing_without_a_stored_table_is_calibrated_from_the_engine_with_one_warning(monkeypatch):
+    built = []
+
+    def build(bearing, grid=None, dynamics=None, progress=False):  # the engine's minutes, stood in by a stored table
+        built.append((bearing, dynamics))
+        return engine_calibration._stored_tables()["6205"]
+
+    monkeypatch.setattr(engine_calibration, "build_timing_table", build)
+    monkeypatch.setattr(engine_calibration, "_COMPUTED", {})
+    custom = Bearing(n_balls=9, ball_diameter_mm=8.0, pitch_diameter_mm=40.0, name="my-6206")
+    with pytest.warns(timing.EngineCalibrationWarning, match=r"bearing 'my-6206' .*6205, 6203 only\): computing it "
+                                                             r"from the engine now, about \d+ min on \d+ core"):
+        timing.timing_calibration(custom)
+    heavy = Dynamics(inner_race_mass_kg=2.0)
+    with pytest.warns(timing.EngineCalibrationWarning, match=r"bearing '6205' .*other dynamics: inner_race_mass_kg=2"):
+        timing.timing_calibration(B, heavy)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # computed once per process; a stored table needs no engine
+        timing.timing_calibration(custom)
+        timing.timing_calibration(B, heavy)
+        timing.timing_calibration(B)
+    assert [d for _, d in built] == [Dynamics(), heavy]
 
 
 def test_healthy_rows_give_nan():

@@ -12,9 +12,11 @@ import dataclasses
 import functools
 import json
 import math
+import warnings
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 import numpy.typing as npt
 from scipy.interpolate import RegularGridInterpolator
@@ -130,7 +132,8 @@ def build_timing_table(bearing, grid=None, dynamics=None, progress=False) -> dic
 
 
 def write_timing_tables(path=TIMING_TABLE_PATH, bearings=TABLE_BEARINGS, progress=True) -> Path:
-    """Regenerate the stored impact-position tables from the engine (package data) [~1 min per bearing].
+    """Regenerate the stored impact-position tables from the engine (package data) [minutes per bearing: about 4
+    on 2 cores].
 
     Parameters
     ----------
@@ -195,18 +198,74 @@ def _stored_tables() -> dict:
 
 
 @functools.lru_cache(maxsize=16)
-def _calibration_for(key: tuple, dynamics: Dynamics) -> _Calibration:
+def _stored_calibration(key: tuple, dynamics: Dynamics) -> _Calibration | None:
     for table in _stored_tables().values():
         stored = Bearing(**table["bearing"])
         if _bearing_key(stored) == key and Dynamics(**table["dynamics"]) == dynamics:
             return _Calibration(table)
-    # another geometry or preset: the same table, computed now from the engine (a few minutes, once per process)
-    return _Calibration(build_timing_table(Bearing(**dict(key)), dynamics=dynamics))
+    return None
+
+
+#: Calibrations computed from the engine in this process, by geometry and dynamics: minutes each, so kept.
+_COMPUTED: dict[tuple, _Calibration] = {}
 
 
 def timing_calibration(bearing, dynamics=None) -> _Calibration:
-    """The engine impact-position calibration of ``bearing``: stored for the catalog bearings, else computed."""
-    return _calibration_for(_bearing_key(bearing), dynamics or Dynamics())
+    """The engine impact-position calibration of ``bearing``.
+
+    Stored (package data) for the catalog bearings of :data:`TABLE_BEARINGS` with the ``"paper"`` dynamics. Any
+    other geometry or dynamics gets the same table computed from the engine (:func:`build_timing_table`, minutes)
+    the first time a process asks for it, announced by one :class:`EngineCalibrationWarning` naming the bearing
+    and the expected time; :meth:`TimingRuleEstimator.predict` with ``correction="engine"`` and
+    :func:`corrected_length_mm` come here.
+    """
+    key, dyn = _bearing_key(bearing), dynamics or Dynamics()
+    cal = _stored_calibration(key, dyn)
+    if cal is None:
+        cal = _COMPUTED.get((key, dyn))
+    if cal is None:
+        warnings.warn(_computing_message(bearing, dyn), EngineCalibrationWarning, stacklevel=2)
+        cal = _COMPUTED[(key, dyn)] = _Calibration(build_timing_table(Bearing(**dict(key)), dynamics=dyn))
+    return cal
+
+
+class EngineCalibrationWarning(UserWarning):
+    """A timing calibration is being computed from the engine (minutes): no stored table matches the bearing's
+    geometry and dynamics. ``warnings.simplefilter("ignore", EngineCalibrationWarning)`` where that is expected."""
+
+
+#: What the calibration of one bearing costs (:func:`build_timing_table` on :data:`TABLE_GRID`), measured on a
+#: 2-core Xeon (Sapphire Rapids class): core-seconds per simulated second of the calibration windows, and per grid
+#: point (one length and speed: the batch's settling, the sensor chain and the detection). Long defects run slower.
+_CORE_S_PER_SIGNAL_S = 0.45
+_CORE_S_PER_POINT = 0.6
+
+
+def _expected_seconds(bearing, grid=None) -> float:
+    """Roughly how long :func:`build_timing_table` takes for ``bearing`` on the engine's threads [s]."""
+    g = grid or TABLE_GRID
+    windows = len(g["load_n"]) * len(g["depth_mm"])
+    per_length_s = windows * sum(_CALIBRATION_PASSES / bearing.fault_frequencies(r).bpfo_hz for r in g["rpm"])
+    core_s = len(g["length_mm"]) * (_CORE_S_PER_SIGNAL_S * per_length_s + _CORE_S_PER_POINT * len(g["rpm"]))
+    return core_s / numba.get_num_threads()
+
+
+def _computing_message(bearing, dynamics: Dynamics) -> str:
+    """The one line announcing an engine calibration: which bearing, why, how long."""
+    key = _bearing_key(bearing)
+    same = [(n, Dynamics(**t["dynamics"])) for n, t in _stored_tables().items()
+            if _bearing_key(Bearing(**t["bearing"])) == key]
+    if same:
+        name, stored = same[0]
+        changed = ", ".join(f"{f.name}={getattr(dynamics, f.name)!r}" for f in dataclasses.fields(dynamics)
+                            if getattr(dynamics, f.name) != getattr(stored, f.name))
+        why = f"its geometry's stored table ({name}) has other dynamics: {changed}"
+    else:
+        why = f"the stored tables are of {', '.join(_stored_tables())} only"
+    minutes = max(1, round(_expected_seconds(bearing) / 60))
+    return (f"timing calibration: no stored table for bearing {bearing.name!r} ({bearing.n_balls} balls, D_b "
+            f"{bearing.ball_diameter_mm:g} mm, D_p {bearing.pitch_diameter_mm:g} mm; {why}): computing it from the "
+            f"engine now, about {minutes} min on {numba.get_num_threads()} core(s), once per process")
 
 
 def impact_fraction(length_mm, rpm, load_n, depth_mm, bearing, basis="events", dynamics=None) -> np.ndarray:

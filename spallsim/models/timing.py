@@ -46,6 +46,7 @@ from spallsim.models.engine_calibration import (
     TABLE_FS_HZ,
     TABLE_GRID,
     TIMING_TABLE_PATH,
+    EngineCalibrationWarning,
     build_timing_table,
     corrected_length_mm,
     engine_impact_fractions,
@@ -57,9 +58,9 @@ from spallsim.models.eq17 import contact_speed_m_s, defect_length_from_events, e
 from spallsim.models.pass_detection import NO_PASS, PassTiming, detect_pass_timing, time_pass
 
 __all__ = [
-    "BASES", "NO_PASS", "TABLE_BEARINGS", "TABLE_FS_HZ", "TABLE_GRID", "TIMING_TABLE_PATH", "BallPath", "PassTiming",
-    "ball_path", "bottom_contact_length_mm", "break_length_mm", "build_timing_table", "contact_speed_m_s",
-    "corrected_length_mm", "defect_length_from_events", "detect_pass_timing", "engine_impact_fractions",
-    "eq17_length_mm", "floor_length_mm", "impact_fraction", "liftoff_length_mm", "path_impact_fraction",
-    "static_deflections_m", "time_pass", "timing_calibration", "write_timing_tables",
+    "BASES", "NO_PASS", "TABLE_BEARINGS", "TABLE_FS_HZ", "TABLE_GRID", "TIMING_TABLE_PATH", "BallPath",
+    "EngineCalibrationWarning", "PassTiming", "ball_path", "bottom_contact_length_mm", "break_length_mm",
+    "build_timing_table", "contact_speed_m_s", "corrected_length_mm", "defect_length_from_events", "detect_pass_timing",
+    "engine_impact_fractions", "eq17_length_mm", "floor_length_mm", "impact_fraction", "liftoff_length_mm",
+    "path_impact_fraction", "static_deflections_m", "time_pass", "timing_calibration", "write_timing_tables",
 ]
