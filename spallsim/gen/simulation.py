@@ -64,11 +64,11 @@ from spallsim.gen.traces import _traces
 
 #: Default local error tolerance per method, relative to each state's physical scale (see
 #: ``_error_scale``): relative L2 error of the 48 kHz acceleration 2.4e-4 (dp5) and 4.5e-4 (rk4) on the
-#: standard case (tests/test_convergence.py, bench/README.md).
+#: standard case (tests/test_convergence.py, benchmarks/README.md).
 DEFAULT_TOL = {"dp5": 1e-6, "rk4": 2e-5}
 #: "auto": RK4(3) for defective bearings, whose signal is its impacts: there it reaches DOPRI5's
 #: accuracy with 2/3 of the evaluations per step and 1.5x the speed; DOPRI5 for healthy ones, whose
-#: small varying-compliance signal RK4's larger error would swamp (bench/README.md).
+#: small varying-compliance signal RK4's larger error would swamp (benchmarks/README.md).
 DEFAULT_METHOD = "auto"
 H_MIN_S = 1e-11  # a step below this means the integration has blown up
 H_MAX_S = 20e-6  # stability caps the step near 8 us anyway; this bounds the dense-output span

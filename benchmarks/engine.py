@@ -1,6 +1,6 @@
 """Engine benchmark: simulated signal-seconds per core-second, accuracy, and speed-up over solve_ivp.
 
-    python bench/engine.py [--quick]
+    python benchmarks/engine.py [--quick]
 
 The standard case is a 6205 with a 1.1 x 0.25 mm outer-race defect at 1200 rpm and 1 kN, sampled
 at 48 kHz in 1 s windows; the batch varies defect, speed and load around it. In the same run a
