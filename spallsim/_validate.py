@@ -10,12 +10,17 @@ import difflib
 import math
 import os
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
+from typing import Any, TypeVar
+
+_T = TypeVar("_T")
 
 GIB = 2.0**30
 
 
-def check_range(name: str, value, low=None, high=None, *, low_open=True, high_open=True) -> float:
+def check_range(name: str, value: Any, low: float | None = None, high: float | None = None, *, low_open: bool = True,
+                high_open: bool = True) -> float:
     """Return ``float(value)`` or raise a one-line ``ValueError`` naming ``name`` and the range.
 
     ``low_open``/``high_open`` say whether the bound itself is excluded.
@@ -37,12 +42,12 @@ def check_range(name: str, value, low=None, high=None, *, low_open=True, high_op
     return x
 
 
-def check_positive(name: str, value) -> float:
+def check_positive(name: str, value: Any) -> float:
     """``value`` must be a finite number > 0."""
     return check_range(name, value, 0.0, math.inf)
 
 
-def check_choice(name: str, value: str, choices) -> str:
+def check_choice(name: str, value: _T, choices: Iterable[_T]) -> _T:
     """``value`` must be one of ``choices``; the error suggests the closest match."""
     choices = list(choices)
     if value in choices:
@@ -74,7 +79,8 @@ def check_memory(what: str, n_bytes: float, hint: str) -> None:
                          f"available; {hint}")
 
 
-def check_output_folder(name: str, folder, shown=None) -> Path:
+def check_output_folder(name: str, folder: str | os.PathLike[str],
+                        shown: str | os.PathLike[str] | None = None) -> Path:
     """Refuse, before any work, an output folder that cannot be created or written into.
 
     ``folder`` need not exist; its nearest existing ancestor must be a folder in which a folder can be made

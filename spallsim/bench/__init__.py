@@ -11,6 +11,8 @@ estimator; :func:`run_baselines` recomputes the stored baseline scores.
 Scoring needs scikit-learn (the ``ml`` extra), the report matplotlib (``plot``): both are imported when used.
 """
 
+from typing import Any
+
 from spallsim.bench.corpus import freeze, load_split, prepare, verify_task
 from spallsim.bench.tasks import TASK_NAMES, VERSION, Task, all_tasks, load_task
 
@@ -22,7 +24,7 @@ __all__ = ["TASK_NAMES", "VERSION", "Task", "all_tasks", "freeze", "load_split",
            "verify_task", *_LAZY]
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> Any:
     # scikit-learn (scoring, baselines) is the optional ml extra: imported when first asked for
     if name in _LAZY:
         import importlib

@@ -32,9 +32,12 @@ import math
 import os
 import tempfile
 import time
+from collections.abc import Iterable, Iterator
 from pathlib import Path
+from typing import Any, Self
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 from sklearn.base import BaseEstimator, RegressorMixin, clone
 
@@ -72,16 +75,16 @@ class FallbackRegressor(RegressorMixin, BaseEstimator):
         Fitted on a clone; its NaN predictions are replaced.
     """
 
-    def __init__(self, estimator=None):
+    def __init__(self, estimator: Any = None) -> None:
         self.estimator = estimator
 
-    def fit(self, X, y):
+    def fit(self, X: pd.DataFrame, y: npt.ArrayLike) -> Self:
         """Fit a clone of ``estimator`` and remember the median of ``y`` [mm]. Returns self."""
         self.estimator_ = clone(self.estimator).fit(X, y)
         self.fallback_mm_ = float(np.median(np.asarray(y, float)))
         return self
 
-    def predict(self, X) -> np.ndarray:
+    def predict(self, X: pd.DataFrame) -> np.ndarray:
         """The estimator's lengths [mm], the median training length where it gives NaN."""
         p = np.asarray(self.estimator_.predict(X), float)
         self.n_fallback_ = int(np.count_nonzero(~np.isfinite(p)))
@@ -93,11 +96,11 @@ class TimingEventDetector(BaseEstimator):
     (:meth:`spallsim.models.TimingRuleEstimator.detect`, its defaults); none where it finds no impact (a
     healthy window). Nothing is learnt."""
 
-    def fit(self, X=None, y=None):
+    def fit(self, X: pd.DataFrame | None = None, y: npt.ArrayLike | None = None) -> Self:
         """Nothing to learn. Returns self."""
         return self
 
-    def predict(self, X) -> pd.DataFrame:
+    def predict(self, X: pd.DataFrame) -> pd.DataFrame:
         """``t_entry`` and ``t_exit_impact``: per row, the list of detected times inside the window [s]."""
         from spallsim.models import TimingRuleEstimator
 
@@ -112,18 +115,18 @@ class TimingEventDetector(BaseEstimator):
 class BPFOScore(BaseEstimator):
     """The training-free squared-envelope BPFO line-to-background ratio [dB] (:func:`bpfo_score`) as a score."""
 
-    def fit(self, X=None, y=None):
+    def fit(self, X: pd.DataFrame | None = None, y: npt.ArrayLike | None = None) -> Self:
         """Nothing to learn. Returns self."""
         return self
 
-    def decision_function(self, X) -> np.ndarray:
+    def decision_function(self, X: pd.DataFrame) -> np.ndarray:
         """``bpfo_score`` of each row [dB]."""
         from spallsim.models.envelope import bpfo_score
 
         return bpfo_score(X)
 
 
-def make_baseline(name: str, task):
+def make_baseline(name: str, task: str | Task) -> Any:
     """A fresh baseline estimator ``name`` (see :data:`BASELINES`) for ``task``.
 
     Raises
@@ -161,7 +164,7 @@ def input_rows(frame: pd.DataFrame) -> pd.DataFrame:
     return frame[[c for c in INPUT_COLUMNS if c in frame.columns]].copy()
 
 
-def training_rows(task: Task, data_dir) -> tuple[pd.DataFrame, np.ndarray]:
+def training_rows(task: Task, data_dir: str | os.PathLike[str]) -> tuple[pd.DataFrame, np.ndarray]:
     """The training corpus of a prepared task (``train`` and ``validation``) and its targets."""
     frame = pd.concat([corpus.load_split(data_dir, s) for s in ("train", "validation")], ignore_index=True)
     frame = frame.drop(columns=["clean"], errors="ignore")
@@ -172,7 +175,7 @@ def training_rows(task: Task, data_dir) -> tuple[pd.DataFrame, np.ndarray]:
     return frame, frame[TARGETS[task.name]].to_numpy()
 
 
-def predictions_of(estimator, X: pd.DataFrame, task) -> pd.DataFrame:
+def predictions_of(estimator: Any, X: pd.DataFrame, task: str | Task) -> pd.DataFrame:
     """A fitted estimator's predictions of test rows ``X`` as a predictions table of ``task``.
 
     ``detect``: ``predict`` gives ``fault``, ``predict_proba`` (P(not healthy)) or ``decision_function`` the
@@ -201,7 +204,7 @@ def predictions_of(estimator, X: pd.DataFrame, task) -> pd.DataFrame:
     return out
 
 
-def _faulty_score(estimator, X):
+def _faulty_score(estimator: Any, X: pd.DataFrame) -> np.ndarray | None:
     if hasattr(estimator, "predict_proba"):
         from spallsim.models.evaluation import outer_race_score
 
@@ -211,7 +214,8 @@ def _faulty_score(estimator, X):
     return None
 
 
-def evaluate(estimator, task, data_dir=None, *, out_dir=None, progress: bool = False) -> dict:
+def evaluate(estimator: Any, task: str | Task, data_dir: str | os.PathLike[str] | None = None, *,
+             out_dir: str | os.PathLike[str] | None = None, progress: bool = False) -> dict[str, Any]:
     """Fit a scikit-learn-compatible estimator on a task's training corpus and score it on the test windows.
 
     Parameters
@@ -247,7 +251,7 @@ def evaluate(estimator, task, data_dir=None, *, out_dir=None, progress: bool = F
     return scores
 
 
-def _prepared(task: Task, data_dir, progress: bool) -> Path:
+def _prepared(task: Task, data_dir: str | os.PathLike[str] | None, progress: bool) -> Path:
     if data_dir is not None:
         path = Path(data_dir) / "task.json"
         info = json.loads(path.read_text()) if path.is_file() else {}
@@ -269,7 +273,7 @@ def _size_key(task: Task) -> str:
 # Recomputing and storing the baseline scores
 # --------------------------------------------------------------------------------------------------------------
 
-def task_hash(task) -> str:
+def task_hash(task: str | Task) -> str:
     """SHA-256 of a task's file and frozen manifest: stored scores belong to exactly these."""
     from spallsim.bench.manifest import manifest_path
     from spallsim.bench.tasks import _tasks_dir
@@ -281,12 +285,13 @@ def task_hash(task) -> str:
     return h.hexdigest()
 
 
-def baseline_params(estimator) -> dict:
+def baseline_params(estimator: Any) -> dict[str, str]:
     """An estimator's parameters as JSON-safe text values (nested estimators by their repr)."""
     return {k: repr(v) for k, v in sorted(estimator.get_params(deep=False).items())}
 
 
-def run_baseline(name: str, task: Task, data_dir, train=None) -> dict:
+def run_baseline(name: str, task: Task, data_dir: str | os.PathLike[str],
+                 train: tuple[pd.DataFrame, np.ndarray] | None = None) -> dict[str, Any]:
     """Fit and score one baseline on a prepared task.
 
     Returns
@@ -313,7 +318,7 @@ def run_baseline(name: str, task: Task, data_dir, train=None) -> dict:
 
 
 @contextlib.contextmanager
-def _quiet():
+def _quiet() -> Iterator[None]:
     """Baselines on small corpora warn (too few calibration rows, convergence): the scores say what matters."""
     import warnings
 
@@ -323,7 +328,7 @@ def _quiet():
 
 
 @contextlib.contextmanager
-def _one_torch_thread():
+def _one_torch_thread() -> Iterator[None]:
     """Train on one thread: the CNNs' results depend on torch's thread count (the order of its reductions), and
     on a loaded machine two threads per process ran ten times slower than one; one thread makes the stored
     numbers reproducible whatever the cores."""
@@ -336,8 +341,8 @@ def _one_torch_thread():
         yield
 
 
-def _compact(pred: pd.DataFrame) -> dict:
-    def cell(v):
+def _compact(pred: pd.DataFrame) -> dict[str, list]:
+    def cell(v: Any) -> Any:
         if isinstance(v, (list, np.ndarray)):
             return [float(f"{t:.{_DIGITS}g}") for t in v]
         if isinstance(v, (float, np.floating)):
@@ -347,7 +352,8 @@ def _compact(pred: pd.DataFrame) -> dict:
     return {c: [cell(v) for v in pred[c]] for c in pred.columns}
 
 
-def run_task_baselines(task, work_dir, *, workers=None, progress=True, cwru_dir=None) -> dict:
+def run_task_baselines(task: str | Task, work_dir: str | os.PathLike[str], *, workers: int | None = None,
+                       progress: bool = True, cwru_dir: str | os.PathLike[str] | None = None) -> dict[str, Any]:
     """Prepare ``task`` into ``work_dir`` and run each of its baselines: ``{baseline: run_baseline(...)}`` plus
     ``_task_hash`` and ``_prepare_seconds``."""
     task = load_task(task)
@@ -356,18 +362,18 @@ def run_task_baselines(task, work_dir, *, workers=None, progress=True, cwru_dir=
     return {"_prepare_seconds": round(time.perf_counter() - t0, 1), **task_results(task, work_dir)}
 
 
-def task_results(task, data_dir) -> dict:
+def task_results(task: str | Task, data_dir: str | os.PathLike[str]) -> dict[str, Any]:
     """Every baseline of ``task`` fitted and scored on its prepared folder: ``{baseline: run_baseline(...)}`` plus
     ``_task_hash`` and ``_data_digest`` (:func:`data_digest`)."""
     task = load_task(task)
-    out = {"_task_hash": task_hash(task), "_data_digest": data_digest(data_dir)}
+    out: dict[str, Any] = {"_task_hash": task_hash(task), "_data_digest": data_digest(data_dir)}
     train = training_rows(task, data_dir)
     for name in BASELINES[task.name]:
         out[name] = run_baseline(name, task, data_dir, train)
     return out
 
 
-def data_digest(data_dir) -> str:
+def data_digest(data_dir: str | os.PathLike[str]) -> str:
     """SHA-256 over the bytes of every shard of a prepared task folder, in path order: equal where the windows are
     bit-identical (the same stack on any CPU with AVX2 and FMA), else the stored predictions cannot be expected."""
     h = hashlib.sha256()
@@ -377,8 +383,9 @@ def data_digest(data_dir) -> str:
     return h.hexdigest()
 
 
-def run_baselines(tasks=None, work_dir=None, *, small: bool = True, full: bool = True, workers=None,
-                  progress: bool = True, cwru_dir=None, store: bool = False) -> dict:
+def run_baselines(tasks: Iterable[str] | None = None, work_dir: str | os.PathLike[str] | None = None, *,
+                  small: bool = True, full: bool = True, workers: int | None = None, progress: bool = True,
+                  cwru_dir: str | os.PathLike[str] | None = None, store: bool = False) -> dict[str, Any]:
     """Recompute the baseline scores from scratch: prepare every task, fit and score every baseline.
 
     Parameters
@@ -409,7 +416,7 @@ def run_baselines(tasks=None, work_dir=None, *, small: bool = True, full: bool =
         raise ValueError("--store needs the full and the small version computed together (not --small-only)")
     names = [n for n in (tasks or TASK_NAMES) if not load_task(n).unavailable]
     t0 = time.perf_counter()
-    out = {"version": VERSION, "spallsim_version": __version__, "small_n_samples": SMALL_N_SAMPLES}
+    out: dict[str, Any] = {"version": VERSION, "spallsim_version": __version__, "small_n_samples": SMALL_N_SAMPLES}
     with _work_dir(work_dir) as root:
         for version, wanted in (("small", small), ("full", full)):
             if wanted:
@@ -442,7 +449,7 @@ def merged_baselines(stored: dict, new: dict) -> dict:
 
 
 @contextlib.contextmanager
-def _work_dir(work_dir):
+def _work_dir(work_dir: str | os.PathLike[str] | None) -> Iterator[Path]:
     if work_dir is not None:
         Path(work_dir).mkdir(parents=True, exist_ok=True)
         yield Path(work_dir)
@@ -451,7 +458,7 @@ def _work_dir(work_dir):
         yield Path(tmp)
 
 
-def small_task(name) -> Task:
+def small_task(name: str | Task) -> Task:
     """The small version of task ``name`` (:data:`SMALL_N_SAMPLES` per part) whose scores are stored too."""
     task = load_task(name)
     return task.with_samples({p: SMALL_N_SAMPLES[p] for p in task.specs})
@@ -543,7 +550,7 @@ def _changed_windows(stored: dict, new: dict) -> list[int]:
     return sorted(changed)
 
 
-def best_baseline(task, stored: dict | None = None) -> tuple[str, float] | None:
+def best_baseline(task: str | Task, stored: dict | None = None) -> tuple[str, float] | None:
     """(name, headline value) of the stored baseline that scores best on ``task``'s headline metric."""
     task = load_task(task)
     stored = stored_baselines(task.version) if stored is None else stored

@@ -6,6 +6,7 @@ the lines to print. Bad input raises a one-line ValueError before any work (``sp
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 from pathlib import Path
@@ -14,7 +15,7 @@ from spallsim.bench.tasks import TASK_NAMES, all_tasks, load_task
 from spallsim.datasets import markdown_table
 
 
-def add_parser(subparsers) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``bench`` and its sub-commands to ``subparsers`` (the ``spallsim`` parser's)."""
     bench = subparsers.add_parser("bench", help="the benchmark suite: list, prepare, score, baselines")
     sub = bench.add_subparsers(dest="bench_command", required=True)
@@ -48,18 +49,18 @@ def add_parser(subparsers) -> None:
     fr.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
-def run(args) -> list[str]:
+def run(args: argparse.Namespace) -> list[str]:
     """Run a parsed ``bench`` command; returns the lines to print."""
     commands = {"list": _list, "prepare": _prepare, "score": _score, "baselines": _baselines, "freeze": _freeze}
     return commands[args.bench_command](args)
 
 
-def _check_workers(workers) -> None:
+def _check_workers(workers: int | None) -> None:
     if workers is not None and workers < 1:
         raise ValueError(f"workers={workers!r} is out of range; valid range is integers >= 1")
 
 
-def _list(args) -> list[str]:
+def _list(args: argparse.Namespace) -> list[str]:
     import pandas as pd
 
     from spallsim.bench.baselines import best_baseline
@@ -74,7 +75,7 @@ def _list(args) -> list[str]:
     return [f"spallsim benchmark {all_tasks()[0].version}", *markdown_table(pd.DataFrame(rows)).splitlines()]
 
 
-def _prepare(args) -> list[str]:
+def _prepare(args: argparse.Namespace) -> list[str]:
     from spallsim.bench.corpus import prepare
 
     _check_workers(args.workers)
@@ -91,7 +92,7 @@ def _prepare(args) -> list[str]:
     return lines
 
 
-def _score(args) -> list[str]:
+def _score(args: argparse.Namespace) -> list[str]:
     from spallsim.bench.report import leaderboard_lines, write_report
     from spallsim.bench.scoring import score
 
@@ -109,7 +110,7 @@ def _score(args) -> list[str]:
     return lines
 
 
-def _baselines(args) -> list[str]:
+def _baselines(args: argparse.Namespace) -> list[str]:
     from spallsim.bench.baselines import compare_results, run_baselines, stored_baselines
 
     _check_workers(args.workers)
@@ -154,11 +155,11 @@ def _baseline_lines(name: str, version: str, results: dict) -> list[str]:
     return [head, *markdown_table(pd.DataFrame(rows)).splitlines()]
 
 
-def _text(v) -> str:
+def _text(v: float | None) -> str:
     return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.4g}"
 
 
-def _freeze(args) -> list[str]:
+def _freeze(args: argparse.Namespace) -> list[str]:
     from spallsim.bench.corpus import freeze, prepare
 
     _check_workers(args.workers)

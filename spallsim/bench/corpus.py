@@ -9,7 +9,10 @@ holds the recordings' windows with their ``sample_id`` (record x 1000 + window i
 from __future__ import annotations
 
 import json
+import os
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -29,8 +32,9 @@ RECORD_STRIDE = 1000
 _TASK_FILE = "task.json"
 
 
-def prepare(task, out_dir, *, workers: int | None = None, progress: bool = True, overwrite: bool = False,
-            cwru_dir=None, verify: bool = True) -> dict:
+def prepare(task: str | Task, out_dir: str | os.PathLike[str], *, workers: int | None = None, progress: bool = True,
+            overwrite: bool = False, cwru_dir: str | os.PathLike[str] | None = None,
+            verify: bool = True) -> dict[str, Any]:
     """Generate a task's corpus into ``out_dir`` and verify it against the frozen manifest.
 
     Parameters
@@ -80,7 +84,7 @@ def prepare(task, out_dir, *, workers: int | None = None, progress: bool = True,
     return info
 
 
-def _task_dir(out_dir, task: Task, overwrite: bool) -> Path:
+def _task_dir(out_dir: str | os.PathLike[str], task: Task, overwrite: bool) -> Path:
     """The task folder, created; refuses one holding another task or size unless ``overwrite``."""
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -132,7 +136,8 @@ def _read_info(out: Path) -> dict | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
-def verify_task(task, data_dir, frozen: dict | None = None) -> dict:
+def verify_task(task: str | Task, data_dir: str | os.PathLike[str],
+                frozen: dict | None = None) -> dict[str, dict[str, Any]]:
     """Check a prepared task folder against the frozen manifest.
 
     Parameters
@@ -158,7 +163,8 @@ def verify_task(task, data_dir, frozen: dict | None = None) -> dict:
     """
     task = load_task(task)
     frozen = mf.load_manifest(task) if frozen is None else frozen
-    summary, problems = {}, []
+    summary: dict[str, dict[str, Any]] = {}
+    problems: list[str] = []
     for part in frozen["parts"]:
         spec = task.specs.get(part)
         s, p = mf.compare_part(part, frozen["parts"][part], _read_part(data_dir, part),
@@ -173,20 +179,20 @@ def verify_task(task, data_dir, frozen: dict | None = None) -> dict:
     return summary
 
 
-def _read_part(data_dir, part: str) -> pd.DataFrame:
+def _read_part(data_dir: str | os.PathLike[str], part: str) -> pd.DataFrame:
     folder = Path(data_dir) / part
     if not (folder / "data").is_dir():
         raise ValueError(f"data={str(data_dir)!r} has no {part}/ corpus; run spallsim bench prepare first")
     return load(folder, verify=_verify_level(folder))
 
 
-def _verify_level(folder: Path):
+def _verify_level(folder: Path) -> str | bool:
     """A generated part is checked against its manifest; the real test part (recordings' windows, no spec and no
     manifest) is not a generated corpus, and the frozen manifest checks its windows instead."""
     return "sizes" if (folder / "spec.toml").is_file() else False
 
 
-def freeze(task, data_dir, path=None) -> Path:
+def freeze(task: str | Task, data_dir: str | os.PathLike[str], path: str | os.PathLike[str] | None = None) -> Path:
     """Maintainers: (re)write the frozen manifest of ``task`` from a corpus prepared with ``verify=False``.
 
     Parameters
@@ -210,7 +216,7 @@ def freeze(task, data_dir, path=None) -> Path:
     return target
 
 
-def load_split(data_dir, split: str, columns=None) -> pd.DataFrame:
+def load_split(data_dir: str | os.PathLike[str], split: str, columns: Sequence[str] | None = None) -> pd.DataFrame:
     """The rows of one split of a prepared task folder (shard schema; see :func:`spallsim.datasets.load`).
 
     Parameters
@@ -234,7 +240,7 @@ def load_split(data_dir, split: str, columns=None) -> pd.DataFrame:
 # Real test windows
 # --------------------------------------------------------------------------------------------------------------
 
-def real_test_rows(task: Task, cwru_dir=None) -> pd.DataFrame:
+def real_test_rows(task: Task, cwru_dir: str | os.PathLike[str] | None = None) -> pd.DataFrame:
     """The real recordings' test windows of ``task``: the healthy and faulty records, cut to the task's window.
 
     Returns
@@ -249,6 +255,8 @@ def real_test_rows(task: Task, cwru_dir=None) -> pd.DataFrame:
     folder = Path(cwru_dir) if cwru_dir is not None else DEFAULT_DIR
     if not folder.is_dir():
         raise ValueError(f"cwru_dir={str(folder)!r} is not a folder; {task.name} needs the CWRU recordings")
+    if task.real is None:
+        raise ValueError(f"task {task.name!r} is not tested on real recordings (no [real] table)")
     records = [task.real["healthy"], *task.real["records"]]
     rows = cwru_windows(folder, task.window_s, task.fs_hz)
     rows = rows[rows["record"].isin(records)].reset_index(drop=True)
@@ -261,7 +269,7 @@ def real_test_rows(task: Task, cwru_dir=None) -> pd.DataFrame:
     return rows.sort_values("sample_id").reset_index(drop=True)
 
 
-def _write_real_part(task: Task, folder: Path, cwru_dir) -> None:
+def _write_real_part(task: Task, folder: Path, cwru_dir: str | os.PathLike[str] | None) -> None:
     rows = real_test_rows(task, cwru_dir)
     (folder / "data").mkdir(parents=True, exist_ok=True)
     signals = np.vstack(rows["signal"].to_list()).astype(np.float32)

@@ -50,12 +50,18 @@ import importlib.resources
 import json
 import math
 import platform
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 
 from spallsim import __version__
+
+if TYPE_CHECKING:
+    from spallsim.bench.tasks import Task
 
 #: Consecutive blocks per window whose RMS fingerprints a signal.
 N_BLOCKS = 8
@@ -98,13 +104,13 @@ LATER_LABELS = ("load_angle_deg", "speed_profile", "rpm_start", "rpm_end", "defe
 _SHOWN = 5  # failing windows named in an error
 
 
-def manifest_path(task) -> Path:
+def manifest_path(task: Task) -> Path:
     """Where the frozen manifest of ``task`` lives in the package (``<version>/manifest-<name>.json``)."""
     return Path(str(importlib.resources.files("spallsim.bench").joinpath(task.version,
                                                                         f"manifest-{task.name}.json")))
 
 
-def load_manifest(task) -> dict:
+def load_manifest(task: Task) -> dict[str, Any]:
     """The frozen manifest of ``task``; a one-line ValueError if none is shipped."""
     path = manifest_path(task)
     if not path.is_file():
@@ -118,7 +124,7 @@ def load_manifest(task) -> dict:
 # --------------------------------------------------------------------------------------------------------------
 
 def _label_text(row: dict) -> str:
-    def text(v):
+    def text(v: Any) -> str:
         if isinstance(v, (float, np.floating)):
             return "nan" if math.isnan(v) else f"{v:.{LABEL_DIGITS}g}"
         if isinstance(v, (list, tuple, np.ndarray)):  # a list of structs (``defects``)
@@ -134,7 +140,7 @@ def label_columns(frame: pd.DataFrame) -> list[str]:
     return sorted(c for c in frame.columns if c not in (*_SIGNALS, "events"))
 
 
-def label_digests(frame: pd.DataFrame, columns=None) -> list[str]:
+def label_digests(frame: pd.DataFrame, columns: Iterable[str] | None = None) -> list[str]:
     """Per window, a 16-hex-digit SHA-256 of its labels: the ``columns`` (default :func:`label_columns`) and the
     balls of its passes."""
     scalar = label_columns(frame) if columns is None else [c for c in columns if c in frame.columns]
@@ -147,13 +153,13 @@ def label_digests(frame: pd.DataFrame, columns=None) -> list[str]:
     return out
 
 
-def block_rms(x, n_blocks: int = N_BLOCKS) -> list[float]:
+def block_rms(x: npt.ArrayLike, n_blocks: int = N_BLOCKS) -> list[float]:
     """RMS of ``x`` over ``n_blocks`` consecutive, (nearly) equal blocks [unit of x]."""
     x = np.asarray(x, dtype=float)
     return [float(np.sqrt(np.mean(b * b))) for b in np.array_split(x, n_blocks)]
 
 
-def event_summary(events) -> list[float]:
+def event_summary(events: Iterable[Mapping[str, Any]]) -> list[float]:
     """Count, then mean time [s] (NaN if none), of each kind in :data:`EVENT_KINDS` among a window's events."""
     counts, means = [], []
     for kind in EVENT_KINDS:
@@ -163,7 +169,7 @@ def event_summary(events) -> list[float]:
     return counts + means
 
 
-def fingerprints(frame: pd.DataFrame, columns=None) -> dict:
+def fingerprints(frame: pd.DataFrame, columns: Iterable[str] | None = None) -> dict[str, Any]:
     """The manifest entry of a part's rows (sorted by ``sample_id``): ids, the label columns digested (default
     :func:`label_columns`), label digests, signal fingerprints."""
     frame = frame.sort_values("sample_id").reset_index(drop=True)
@@ -178,12 +184,12 @@ def fingerprints(frame: pd.DataFrame, columns=None) -> dict:
     return out
 
 
-def _rounded(values, digits: int) -> list:
+def _rounded(values: Iterable[float], digits: int) -> list[float | None]:
     """Values at ``digits`` significant digits, far finer than the tolerance (NaN as None, for JSON)."""
     return [None if math.isnan(v) else float(f"{v:.{digits}g}") for v in values]
 
 
-def truth(frame: pd.DataFrame, duration_s: float, events: bool) -> dict:
+def truth(frame: pd.DataFrame, duration_s: float, events: bool) -> dict[str, list]:
     """The test part's ground truth for scoring: label columns and, if ``events``, each window's entry and
     exit-impact times within the window [s, rounded to 0.1 us]."""
     frame = frame.sort_values("sample_id").reset_index(drop=True)
@@ -196,7 +202,7 @@ def truth(frame: pd.DataFrame, duration_s: float, events: bool) -> dict:
     return out
 
 
-def _json_scalar(v):
+def _json_scalar(v: Any) -> Any:
     if isinstance(v, (np.integer, int)):
         return int(v)
     if isinstance(v, (np.floating, float)):
@@ -204,7 +210,7 @@ def _json_scalar(v):
     return v
 
 
-def truth_frame(task, manifest: dict | None = None) -> pd.DataFrame:
+def truth_frame(task: Task, manifest: dict | None = None) -> pd.DataFrame:
     """The stored ground truth of ``task``'s test windows as a DataFrame (None cells are NaN), restricted to the
     windows of a smaller version."""
     manifest = load_manifest(task) if manifest is None else manifest
@@ -222,7 +228,7 @@ def truth_frame(task, manifest: dict | None = None) -> pd.DataFrame:
 # Freezing and verifying
 # --------------------------------------------------------------------------------------------------------------
 
-def build_manifest(task, parts: dict) -> dict:
+def build_manifest(task: Task, parts: dict[str, pd.DataFrame]) -> dict[str, Any]:
     """The manifest of a full-size task from its parts' rows (``{"train": frame, "test": frame}``)."""
     if not task.is_full():
         raise ValueError(f"a manifest is frozen from the full task only; {task.name} was given a smaller version")
@@ -241,11 +247,11 @@ def build_manifest(task, parts: dict) -> dict:
 STACK = ("numpy", "scipy", "numba", "llvmlite", "torch")
 
 
-def stack_versions() -> dict:
+def stack_versions() -> dict[str, str]:
     """Installed versions of :data:`STACK` (``"absent"`` for a package not installed)."""
     from importlib.metadata import PackageNotFoundError, version
 
-    def installed(name):
+    def installed(name: str) -> str:
         try:
             return version(name)
         except PackageNotFoundError:
@@ -298,7 +304,7 @@ def compare_part(name: str, frozen: dict, frame: pd.DataFrame, n_samples: int | 
     rows = [index[int(i)] for i in ids]
     bad, problems = _label_problems(name, ids, got["labels"], [frozen["labels"][k] for k in rows])
     deviation = np.zeros(ids.size)
-    systematic = []
+    systematic: list[str] = []
     for key in (k for k in got if k.endswith("_rms_g")):
         ref = np.asarray([frozen[key][k] for k in rows], dtype=float)
         dev = np.max(np.abs(np.asarray(got[key], float) - ref) / (np.abs(ref) + ATOL_G), axis=1)
@@ -336,7 +342,7 @@ def chaotic_fraction() -> float:
     return CHAOTIC_FRACTION if kernels_use_fma() else CHAOTIC_FRACTION_WITHOUT_FMA
 
 
-def _label_problems(name, ids, got, ref) -> tuple[set, list[str]]:
+def _label_problems(name: str, ids: np.ndarray, got: Sequence[str], ref: Sequence[str]) -> tuple[set[int], list[str]]:
     bad = [int(i) for i, a, b in zip(ids, got, ref, strict=True) if a != b]
     if not bad:
         return set(), []
@@ -344,7 +350,7 @@ def _label_problems(name, ids, got, ref) -> tuple[set, list[str]]:
                       "another spec, seed or spallsim version"]
 
 
-def _rms_problems(name, key, ids, dev) -> tuple[set, list[str], list[str]]:
+def _rms_problems(name: str, key: str, ids: np.ndarray, dev: np.ndarray) -> tuple[set[int], list[str], list[str]]:
     """Windows beyond RTOL_WINDOW (ids, lines) and a systematic deviation (lines)."""
     bad = ids[dev > RTOL_WINDOW]
     lines = [f"{name}: {key[:-6]} of {bad.size} window(s) deviates by up to {dev.max():.2g} > {RTOL_WINDOW:g} "
@@ -354,7 +360,8 @@ def _rms_problems(name, key, ids, dev) -> tuple[set, list[str], list[str]]:
     return {int(i) for i in bad}, lines, median
 
 
-def _event_problems(name, ids, got, ref) -> tuple[np.ndarray, set, list[str]]:
+def _event_problems(name: str, ids: np.ndarray, got: list[list[float]] | None,
+                    ref: list[list[float | None]] | None) -> tuple[np.ndarray, set[int], list[str]]:
     """Per window its largest event-time difference [s], the windows beyond the tolerances, the lines."""
     if got is None or ref is None:
         return np.zeros(len(ids)), set(), []
@@ -373,7 +380,7 @@ def _event_problems(name, ids, got, ref) -> tuple[np.ndarray, set, list[str]]:
     return dt.max(axis=1, initial=0.0), {int(i) for i in (*counts_bad, *time_bad)}, out
 
 
-def ids_text(ids) -> str:
+def ids_text(ids: Iterable[Any]) -> str:
     """The first few sample ids, comma-separated, and how many more (for error messages)."""
     ids = [int(i) for i in ids]
     return ", ".join(map(str, ids[:_SHOWN])) + (f" and {len(ids) - _SHOWN} more" if len(ids) > _SHOWN else "")

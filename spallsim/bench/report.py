@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import math
+import os
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from spallsim import plotting
 from spallsim.bench import scoring
-from spallsim.bench.tasks import BASELINES, load_task, stored_baselines
+from spallsim.bench.tasks import BASELINES, Task, load_task, stored_baselines
 from spallsim.datasets import markdown_table, write_text_atomic
 
 #: Axis labels of the curves, with units.
@@ -18,7 +21,8 @@ AXES = {"snr_db": "SNR [dB]", "rpm": "shaft speed [rev/min]", "load_n": "radial 
         "defect_length_mm": "defect length [mm]"}
 
 
-def leaderboard(task, scores: dict | None, stored: dict | None = None, name: str = "predictions") -> pd.DataFrame:
+def leaderboard(task: str | Task, scores: dict | None, stored: dict | None = None,
+                name: str = "predictions") -> pd.DataFrame:
     """The task's leaderboard: ``name`` (the scored predictions, if given) and each stored baseline.
 
     A stored baseline that could not be computed (its module missing) shows as ``missing`` with the reason.
@@ -42,7 +46,8 @@ def _cells(frame: pd.DataFrame) -> pd.DataFrame:
     return frame.map(lambda v: "-" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
 
 
-def leaderboard_lines(task, scores: dict | None, stored: dict | None = None, name: str = "predictions") -> list[str]:
+def leaderboard_lines(task: str | Task, scores: dict | None, stored: dict | None = None,
+                      name: str = "predictions") -> list[str]:
     """The leaderboard as printed lines: a heading and a Markdown table (NaN and missing values as ``-``)."""
     task = load_task(task)
     n = f"{scores['n']} test windows; " if scores else ""
@@ -51,7 +56,7 @@ def leaderboard_lines(task, scores: dict | None, stored: dict | None = None, nam
     return [head, *markdown_table(_cells(leaderboard(task, scores, stored, name))).splitlines()]
 
 
-def _training_range(task, by: str):
+def _training_range(task: Task, by: str) -> tuple[tuple[float, float] | None, tuple[Any, ...]]:
     """(low, high) of ``by`` in the training corpus and the discrete training values, if any."""
     spec = task.specs["train"]
     dist = {"rpm": spec.operating.rpm, "load_n": spec.operating.load_n, "snr_db": spec.sensor.get("snr_db"),
@@ -61,7 +66,7 @@ def _training_range(task, by: str):
     return dist.support(), tuple(getattr(dist, "values", ()))
 
 
-def _plot_curve(task, by: str, curves: dict, out: Path) -> str:
+def _plot_curve(task: Task, by: str, curves: dict[str, list[dict]], out: Path) -> str:
 
     metric = scoring.CURVE_METRIC[task.name]
     fig = plotting.new_figure(figsize=(5.5, 3.6))
@@ -82,7 +87,7 @@ def _plot_curve(task, by: str, curves: dict, out: Path) -> str:
     return name
 
 
-def _plot_errors(errors_ms, tolerance_ms: float, out: Path) -> str:
+def _plot_errors(errors_ms: Sequence[float], tolerance_ms: float, out: Path) -> str:
 
     fig = plotting.new_figure(figsize=(5, 3.4))
     ax = fig.subplots()
@@ -92,7 +97,8 @@ def _plot_errors(errors_ms, tolerance_ms: float, out: Path) -> str:
     return "timing_errors.png"
 
 
-def write_report(task, scores: dict, out_dir, title: str = "predictions", stored: dict | None = None) -> Path:
+def write_report(task: str | Task, scores: dict, out_dir: str | os.PathLike[str], title: str = "predictions",
+                 stored: dict | None = None) -> Path:
     """Write ``report.md`` (leaderboard, details, curve tables) and the curve PNGs into ``out_dir``.
 
     Parameters

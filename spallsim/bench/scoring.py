@@ -24,9 +24,13 @@ from __future__ import annotations
 import difflib
 import json
 import math
+import os
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 
 from spallsim.bench import manifest as mf
@@ -61,7 +65,7 @@ LOWER_IS_BETTER = {"mae_mm", "mae_between_mm", "mae_beyond_mm", "mape_pct", "med
 # Reading and checking a predictions file
 # --------------------------------------------------------------------------------------------------------------
 
-def read_predictions(source, task) -> pd.DataFrame:
+def read_predictions(source: str | os.PathLike[str] | pd.DataFrame, task: str | Task) -> pd.DataFrame:
     """A predictions table, its columns and values checked for ``task`` (ids are checked by :func:`align`).
 
     Parameters
@@ -85,7 +89,7 @@ def read_predictions(source, task) -> pd.DataFrame:
     return frame
 
 
-def _read(path) -> pd.DataFrame:
+def _read(path: str | os.PathLike[str]) -> pd.DataFrame:
     path = Path(path)
     if path.suffix.lower() not in (".parquet", ".csv"):
         raise ValueError(f"predictions={str(path)!r} must end in .parquet or .csv")
@@ -124,7 +128,8 @@ def _integer_ids(ids: pd.Series) -> pd.Series:
     return pd.Series(values.astype(np.int64), index=ids.index)
 
 
-def _finite(frame: pd.DataFrame, column: str, valid=(-math.inf, math.inf), unit: str = "") -> None:
+def _finite(frame: pd.DataFrame, column: str, valid: tuple[float, float] = (-math.inf, math.inf),
+            unit: str = "") -> None:
     """``frame[column]`` as floats, or one line naming the column, the bad rows' sample ids, the first bad value
     and the valid range (closed; finite numbers only)."""
     values = pd.to_numeric(frame[column], errors="coerce").to_numpy(float)
@@ -138,12 +143,12 @@ def _finite(frame: pd.DataFrame, column: str, valid=(-math.inf, math.inf), unit:
     frame[column] = values
 
 
-def _scalar(v):
+def _scalar(v: Any) -> Any:
     """A cell as a plain Python value, so that its repr is what the user wrote (numpy's wraps it)."""
     return v.item() if isinstance(v, np.generic) else v
 
 
-def _check_classes(frame: pd.DataFrame, classes) -> None:
+def _check_classes(frame: pd.DataFrame, classes: Sequence[str]) -> None:
     bad = ~frame["fault"].isin(classes)
     if bad.any():
         raise ValueError(f"predictions' fault holds {frame['fault'][bad].iloc[0]!r} (sample_id "
@@ -186,7 +191,7 @@ def _check_events(frame: pd.DataFrame, task: Task) -> None:
                          for v, sid in zip(frame[column], frame["sample_id"], strict=True)]
 
 
-def _times(value, column: str, sample_id, window_s: float) -> np.ndarray:
+def _times(value: Any, column: str, sample_id: int, window_s: float) -> np.ndarray:
     """One cell of an event column: a list (or JSON array text) of times [s] inside the window [0, window_s]."""
     if isinstance(value, str):
         try:
@@ -211,8 +216,9 @@ def _check_score(frame: pd.DataFrame, task: Task) -> None:
     _finite(frame, "score")
 
 
-_CHECKS = {"detect": _check_detect, "fault-type": _check_fault_type, "size": _check_size, "events": _check_events,
-           "sim2real": _check_score, "sim2real-type": _check_fault_type}
+_CHECKS: dict[str, Callable[[pd.DataFrame, Task], None]] = {
+    "detect": _check_detect, "fault-type": _check_fault_type, "size": _check_size, "events": _check_events,
+    "sim2real": _check_score, "sim2real-type": _check_fault_type}
 
 
 def align(predictions: pd.DataFrame, truth: pd.DataFrame, task: Task) -> pd.DataFrame:
@@ -238,7 +244,7 @@ def align(predictions: pd.DataFrame, truth: pd.DataFrame, task: Task) -> pd.Data
 # Scores
 # --------------------------------------------------------------------------------------------------------------
 
-def score(task, predictions) -> dict:
+def score(task: str | Task, predictions: str | os.PathLike[str] | pd.DataFrame) -> dict[str, Any]:
     """The scores of a predictions table or file.
 
     Parameters
@@ -264,19 +270,19 @@ def score(task, predictions) -> dict:
             "curves": curves, "details": details}
 
 
-def _bins(edges) -> dict:
+def _bins(edges: Iterable[float]) -> dict[str, tuple[float, float]]:
     """str(interval) -> (lo, hi) of pandas' right-closed bins over ``edges``."""
     return {str(iv): (float(iv.left), float(iv.right)) for iv in pd.IntervalIndex.from_breaks(list(edges))}
 
 
-def _curve_rows(table: pd.DataFrame, by: str, edges, metric: str) -> list[dict]:
+def _curve_rows(table: pd.DataFrame, by: str, edges: Iterable[float], metric: str) -> list[dict]:
     """A breakdown table of :mod:`spallsim.models.metrics` as curve rows."""
     bins = _bins(edges)
     return [{"bin": r[by], "lo": bins[r[by]][0], "hi": bins[r[by]][1], "n": int(r["n"]), metric: _num(r[metric])}
             for r in table.to_dict("records")]
 
 
-def _num(v) -> float | None:
+def _num(v: Any) -> float | None:
     """A JSON-safe float: NaN becomes None."""
     v = float(v)
     return None if math.isnan(v) else v
@@ -292,7 +298,7 @@ def _score_detect(task, truth, pred):
     return out, curves, {"confusion": _confusion_rows(m["confusion"], CLASSES)}
 
 
-def _confusion_rows(confusion, classes) -> list[dict]:
+def _confusion_rows(confusion: Iterable[Iterable[int]], classes: Sequence[str]) -> list[dict]:
     """A confusion matrix (rows true, columns predicted) as table rows: ``true`` and ``pred <class>`` counts."""
     return [{"true": c, **{f"pred {p}": int(n) for p, n in zip(classes, row, strict=True)}}
             for c, row in zip(classes, confusion, strict=True)]
@@ -327,7 +333,7 @@ def _score_size(task, truth, pred):
     return {k: _num(v) for k, v in out.items()}, curves, {}
 
 
-def match_events(true_s, pred_s, tolerance_s: float) -> np.ndarray:
+def match_events(true_s: npt.ArrayLike, pred_s: npt.ArrayLike, tolerance_s: float) -> np.ndarray:
     """Signed errors predicted - true [s] of the one-to-one matches within ``tolerance_s``, closest pairs first.
 
     Notes
@@ -350,7 +356,7 @@ def match_events(true_s, pred_s, tolerance_s: float) -> np.ndarray:
     return np.asarray(errors)
 
 
-def _event_counts(truth, pred, tolerance_s: float) -> pd.DataFrame:
+def _event_counts(truth: pd.DataFrame, pred: pd.DataFrame, tolerance_s: float) -> pd.DataFrame:
     """Per window and event kind: true, predicted and matched counts, and the matched errors [s]."""
     rows = []
     for kind in ("entry", "exit_impact"):
@@ -391,7 +397,7 @@ def _score_events(task, truth, pred):
     return metrics, curves, {"per_kind": per_kind, "timing": {"errors_ms": [float(e) for e in 1e3 * errors]}}
 
 
-def _event_curve(values: pd.Series, counts: pd.DataFrame, edges) -> list[dict]:
+def _event_curve(values: pd.Series, counts: pd.DataFrame, edges: npt.ArrayLike) -> list[dict]:
     """F1 per bin of ``values`` (a truth column; healthy windows have no length and fall in no length bin)."""
     cut = pd.cut(values.to_numpy(float), np.asarray(edges, float))
     rows = []
@@ -434,15 +440,15 @@ _SCORERS = {"detect": _score_detect, "fault-type": _score_fault_type, "size": _s
             "sim2real": _score_sim2real, "sim2real-type": _score_sim2real_type}
 
 
-def leaderboard_columns(task) -> tuple[str, ...]:
+def leaderboard_columns(task: str | Task) -> tuple[str, ...]:
     """The leaderboard's metric columns of ``task``, the headline first."""
     task = load_task(task)
-    if task.name == "sim2real":
+    if task.name == "sim2real" and task.real is not None:
         return ("auroc_mean", *(f"auroc_{r}" for r in task.real["records"]))
     return LEADERBOARD.get(task.name, (task.metric,))
 
 
-def is_better(metric: str, a: float, b: float) -> bool:
+def is_better(metric: str, a: float | None, b: float | None) -> bool:
     """Whether value ``a`` of ``metric`` beats ``b`` (NaN never does)."""
     if a is None or math.isnan(a):
         return False

@@ -20,7 +20,9 @@ import importlib.resources
 import json
 import tomllib
 from dataclasses import dataclass, field
+from importlib.resources.abc import Traversable
 from pathlib import Path
+from typing import Any
 
 from spallsim._validate import check_choice
 from spallsim.gen.spec import CorpusSpec
@@ -76,10 +78,10 @@ class Task:
     version: str
     summary: str
     metric: str
-    specs: dict = field(default_factory=dict)
-    curves: dict = field(default_factory=dict)
-    scoring: dict = field(default_factory=dict)
-    real: dict | None = None
+    specs: dict[str, CorpusSpec] = field(default_factory=dict)
+    curves: dict[str, tuple[float, ...]] = field(default_factory=dict)
+    scoring: dict[str, Any] = field(default_factory=dict)
+    real: dict[str, Any] | None = None
     unavailable: str | None = None
 
     @property
@@ -88,7 +90,7 @@ class Task:
         return PREDICTION_COLUMNS[self.name]
 
     @property
-    def n_samples(self) -> dict:
+    def n_samples(self) -> dict[str, int]:
         """Windows per part, e.g. ``{"train": 320, "test": 240}``."""
         return {p: s.n_samples for p, s in self.specs.items()}
 
@@ -118,7 +120,7 @@ class Task:
         total = sum(s.n_samples for s in self.specs.values())
         return f"{total} windows of {self.window_s:g} s ({parts})"
 
-    def with_samples(self, n_samples) -> Task:
+    def with_samples(self, n_samples: int | dict[str, int]) -> Task:
         """The same task with fewer windows: the first ``n_samples`` of each part (see :func:`load_task`)."""
         counts = n_samples if isinstance(n_samples, dict) else {p: n_samples for p in self.specs}
         for part, n in counts.items():
@@ -136,7 +138,7 @@ class Task:
                                         strict=True))
 
 
-def _tasks_dir(version: str):
+def _tasks_dir(version: str) -> Traversable:
     return importlib.resources.files("spallsim.bench").joinpath(version)
 
 
@@ -146,7 +148,7 @@ def list_versions() -> list[str]:
     return sorted(p.name for p in root.iterdir() if p.name.startswith("v") and p.joinpath("detect.toml").is_file())
 
 
-def load_task(name, version: str = VERSION, n_samples=None) -> Task:
+def load_task(name: str | Task, version: str = VERSION, n_samples: int | dict[str, int] | None = None) -> Task:
     """A benchmark task.
 
     Parameters

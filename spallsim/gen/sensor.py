@@ -27,11 +27,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy import fft as sp_fft
 from scipy import signal as sps
 
@@ -57,7 +59,7 @@ SNR_DEFINITION = (
 # --- helpers --------------------------------------------------------------------------------------
 
 
-def _as_signal(x, name: str = "x") -> np.ndarray:
+def _as_signal(x: npt.ArrayLike, name: str = "x") -> np.ndarray:
     """``x`` as a finite 1-D float64 array, or a one-line ValueError."""
     a = np.asarray(x, dtype=np.float64)
     if a.ndim != 1 or a.size == 0:
@@ -67,7 +69,7 @@ def _as_signal(x, name: str = "x") -> np.ndarray:
     return a
 
 
-def _check_int(name: str, value, low: int, high: int) -> int:
+def _check_int(name: str, value: Any, low: int, high: int) -> int:
     """``value`` must be an integer (an integral float is accepted) in [low, high]."""
     try:
         ok = float(value).is_integer() and low <= int(value) <= high
@@ -78,7 +80,7 @@ def _check_int(name: str, value, low: int, high: int) -> int:
     return int(value)
 
 
-def _check_n(n) -> int:
+def _check_n(n: Any) -> int:
     return _check_int("n", n, 1, 2**40)
 
 
@@ -126,7 +128,7 @@ def _apply_resonance(x: np.ndarray, fs_hz: float, f_n_hz: float, damping: float,
 # --- the stages -----------------------------------------------------------------------------------
 
 
-def transmission_path(x, fs_hz: float, modes: Sequence[tuple[float, float, float]]) -> np.ndarray:
+def transmission_path(x: npt.ArrayLike, fs_hz: float, modes: Sequence[tuple[float, float, float]]) -> np.ndarray:
     """The structural path from the bearing to the sensor: a sum of second-order modes.
 
     Parameters
@@ -174,7 +176,7 @@ def transmission_path(x, fs_hz: float, modes: Sequence[tuple[float, float, float
     return y
 
 
-def accelerometer(x, fs_hz: float, resonance_hz: float, damping: float, highpass_hz: float,
+def accelerometer(x: npt.ArrayLike, fs_hz: float, resonance_hz: float, damping: float, highpass_hz: float,
                   sensitivity_mv_per_g: float = 100.0) -> np.ndarray:
     """A mounted accelerometer and its signal conditioner: mount resonance, AC coupling, m/s^2 to g.
 
@@ -327,9 +329,9 @@ def impulsive_noise(n: int, fs_hz: float, rate_hz: float, amplitude: float, rng:
     return sps.lfilter([1.0], [1.0, -math.exp(-1.0 / (tau * fs))], train)
 
 
-def add_noise_at_snr(signal, snr_db: float, pink_fraction: float, rng: np.random.Generator,
-                     reference_rms=None, structural_fraction: float = 0.0,
-                     structure=None) -> tuple[np.ndarray, float]:
+def add_noise_at_snr(signal: npt.ArrayLike, snr_db: float, pink_fraction: float, rng: np.random.Generator,
+                     reference_rms: float | None = None, structural_fraction: float = 0.0,
+                     structure: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[np.ndarray, float]:
     """Add white + pink broadband noise at a signal-to-noise ratio with an absolute floor.
 
     Parameters
@@ -465,7 +467,7 @@ def interference(n: int, fs_hz: float, shaft_hz: float, rng: np.random.Generator
     return y
 
 
-def adc(x, bits: int, range_g: float) -> np.ndarray:
+def adc(x: npt.ArrayLike, bits: int, range_g: float) -> np.ndarray:
     """An analog-to-digital converter: clipping at the input range and uniform quantisation.
 
     Parameters
@@ -499,7 +501,7 @@ def adc(x, bits: int, range_g: float) -> np.ndarray:
     return codes * q
 
 
-def background_segment(recording, fs_in_hz: float, fs_out_hz: float, n: int, rng: np.random.Generator,
+def background_segment(recording: npt.ArrayLike, fs_in_hz: float, fs_out_hz: float, n: int, rng: np.random.Generator,
                        gain: float = 1.0) -> np.ndarray:
     """A random segment of a measured (healthy) recording, resampled to the output rate and scaled.
 
@@ -569,7 +571,7 @@ class ParamRange:
     low_open: bool = False
     high_open: bool = False
     integer: bool = False
-    values: tuple | None = None  # the only valid values (then low/high are their extremes)
+    values: tuple[float, ...] | None = None  # the only valid values (then low/high are their extremes)
 
     def text(self) -> str:
         """The valid range in words, e.g. ``[0, 1]``, ``integers in [0, 32]`` or ``50, 60``."""
@@ -586,7 +588,7 @@ class ParamRange:
                                                                          else x <= self.high)
         return inside and (not self.integer or float(x).is_integer())
 
-    def check(self, name: str, value):
+    def check(self, name: str, value: Any) -> int | float:
         """``value`` as a float (an int for integer fields), or a one-line ValueError naming the range."""
         try:
             x = float(value)
@@ -598,12 +600,12 @@ class ParamRange:
         return int(x) if self.integer else x
 
 
-def _param_ranges() -> dict:
+def _param_ranges() -> dict[str, ParamRange]:
     inf = math.inf
     closed = lambda low, high: ParamRange(low, high)  # noqa: E731
     damping = ParamRange(1e-3, 1.0, high_open=True)  # a damping ratio of 1 or more is no resonance
     level = closed(0.0, 1e4)  # amplitudes [g] and gains [-]
-    ranges = {}
+    ranges: dict[str, ParamRange] = {}
     for k in (1, 2, 3):
         ranges |= {f"path{k}_hz": closed(10.0, 1e6), f"path{k}_damping": damping, f"path{k}_gain": level}
     ranges |= {
@@ -704,11 +706,11 @@ class SensorParams:
     adc_bits: int = 0
     adc_range_g: float = 50.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name, rng in PARAM_RANGES.items():
             object.__setattr__(self, name, rng.check(name, getattr(self, name)))  # plain scalars: Parquet columns
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """The parameters as a flat dict of scalars (field name -> value), one future Parquet column each."""
         return dataclasses.asdict(self)
 
@@ -718,8 +720,8 @@ class SensorParams:
                 for k in (1, 2, 3)]
 
 
-def measure(clean_m_s2, fs_hz: float, shaft_hz: float, params: SensorParams, rng: np.random.Generator,
-            background: tuple[np.ndarray, float] | None = None) -> tuple[np.ndarray, dict]:
+def measure(clean_m_s2: npt.ArrayLike, fs_hz: float, shaft_hz: float, params: SensorParams, rng: np.random.Generator,
+            background: tuple[np.ndarray, float] | None = None) -> tuple[np.ndarray, dict[str, float]]:
     """The measured signal of one window: the engine's response through the whole sensor chain.
 
     Parameters
@@ -766,7 +768,7 @@ def measure(clean_m_s2, fs_hz: float, shaft_hz: float, params: SensorParams, rng
     p = params
     rng_tones, rng_noise, rng_spikes, rng_background = (np.random.default_rng(s)
                                                         for s in rng.integers(0, 2**63, size=4))
-    def structure(u):  # bearing to sensor output
+    def structure(u: np.ndarray) -> np.ndarray:  # bearing to sensor output
         return accelerometer(transmission_path(u, fs, p.path_modes()), fs, p.accel_resonance_hz, p.accel_damping,
                              p.highpass_hz, p.sensitivity_mv_per_g)
 

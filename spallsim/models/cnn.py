@@ -17,10 +17,14 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import os
 import warnings
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from fractions import Fraction
+from typing import TYPE_CHECKING, Any, Self
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 import pyarrow.parquet as pq
 import torch
@@ -37,6 +41,9 @@ from spallsim.models import augment as _augment
 from spallsim.models.domain import check_rows
 from spallsim.models.spectra import order_spectrum
 
+if TYPE_CHECKING:
+    from spallsim.datasets.torch_windows import TorchWindows
+
 REPRESENTATIONS = ("envelope", "raw")
 #: Columns of a corpus row each representation reads.
 ROW_COLUMNS = {"envelope": ("signal", "fs_hz", "rpm"), "raw": ("signal", "fs_hz")}
@@ -45,6 +52,8 @@ _LOG_FLOOR = 1e-3  # SES bins 30 dB under the row's median carry no line: clippi
 _RAW_STEM_WIDTH = 64  # a wide first kernel on raw windows (WDCNN, Zhang et al. 2017): 1.3 ms at 48 kHz
 _POOL = {"envelope": 2, "raw": 4}
 _PREDICT_BATCH = 256
+#: Labels to (targets, boolean mask of the rows that train): an estimator's ``_encode`` or ``_encode_streamed``.
+_Encoder = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -91,14 +100,16 @@ class Preprocessing:
         """Length of one network input."""
         return self.orders.size if self.representation == "envelope" else self.n_samples
 
-    def features(self, signals, fs_hz, rpm=None) -> np.ndarray:
+    def features(self, signals: Sequence[npt.ArrayLike] | np.ndarray, fs_hz: npt.ArrayLike,
+                 rpm: npt.ArrayLike | None = None) -> np.ndarray:
         """Unnormalised inputs [rows, n_inputs] (float32) of windows ``signals`` at ``fs_hz`` [Hz], ``rpm``."""
         fs_hz = np.broadcast_to(np.asarray(fs_hz, dtype=float), (len(signals),))
         rpm = np.broadcast_to(np.asarray(np.nan if rpm is None else rpm, dtype=float), (len(signals),))
         rows = [self._row(i, x, f, r) for i, (x, f, r) in enumerate(zip(signals, fs_hz, rpm, strict=True))]
         return np.vstack(rows).astype(np.float32) if rows else np.empty((0, self.n_inputs), np.float32)
 
-    def transform(self, signals, fs_hz, rpm=None) -> np.ndarray:
+    def transform(self, signals: Sequence[npt.ArrayLike] | np.ndarray, fs_hz: npt.ArrayLike,
+                  rpm: npt.ArrayLike | None = None) -> np.ndarray:
         """Network inputs [rows, n_inputs] (float32): :meth:`features`, normalised."""
         return self.normalise(self.features(signals, fs_hz, rpm))
 
@@ -113,7 +124,7 @@ class Preprocessing:
             return self
         return dataclasses.replace(self, offset=float(features.mean()), scale=float(features.std()) or 1.0)
 
-    def _row(self, i: int, x, fs_row: float, rpm: float) -> np.ndarray:
+    def _row(self, i: int, x: npt.ArrayLike, fs_row: float, rpm: float) -> np.ndarray:
         x = self._window(i, x, fs_row)
         if self.representation == "raw":
             mean, std = x.mean(dtype=np.float64), x.std(dtype=np.float64)
@@ -131,8 +142,8 @@ class Preprocessing:
             background = np.full_like(s, np.median(s))
         return np.log10(np.maximum(np.divide(s, background, out=s.copy(), where=background > 0), _LOG_FLOOR))
 
-    def _window(self, i: int, x, fs_row: float) -> np.ndarray:
-        x = np.asarray(x, dtype=np.float32)  # the corpus' precision; float64 would double the cost of raw epochs
+    def _window(self, i: int, signal: npt.ArrayLike, fs_row: float) -> np.ndarray:
+        x = np.asarray(signal, dtype=np.float32)  # the corpus' precision; float64 would double the cost of raw epochs
         fs_row = check_positive("fs_hz", float(fs_row))
         if x.ndim != 1:
             raise ValueError(f"signal of row {i} has shape {x.shape}; it must be 1-D")
@@ -156,7 +167,7 @@ def _resampled_length(n: int, up: int, down: int) -> int:
     return -(-n * up // down)  # resample_poly's output length, ceil(n up / down)
 
 
-def _input_spec(fs_rows, lengths, fs_hz) -> tuple[float, int]:
+def _input_spec(fs_rows: npt.ArrayLike, lengths: Iterable[int], fs_hz: float | None) -> tuple[float, int]:
     """(model rate [Hz], window length [samples]): the given rate or the lowest training rate, and the shortest
     training window at it."""
     fs_rows = np.asarray(fs_rows, dtype=float)
@@ -167,11 +178,11 @@ def _input_spec(fs_rows, lengths, fs_hz) -> tuple[float, int]:
     return fs, int(n)
 
 
-def _check_frame(X, representation: str) -> pd.DataFrame:
+def _check_frame(X: pd.DataFrame, representation: str) -> pd.DataFrame:
     return check_rows(X, ROW_COLUMNS[representation], f"representation={representation!r}")
 
 
-def _row_args(X: pd.DataFrame, representation: str):
+def _row_args(X: pd.DataFrame, representation: str) -> tuple[list[np.ndarray], np.ndarray, np.ndarray | None]:
     rpm = X["rpm"].to_numpy(float) if representation == "envelope" else None
     return list(X["signal"]), X["fs_hz"].to_numpy(float), rpm
 
@@ -187,8 +198,8 @@ class _Net(nn.Module):
     (flattened); on raw windows an impact may fall anywhere, so the head sees the global maximum of each channel.
     """
 
-    def __init__(self, representation: str, n_inputs: int, channels, kernel_size: int, raw_stride: int,
-                 dropout: float, n_out: int):
+    def __init__(self, representation: str, n_inputs: int, channels: Sequence[int], kernel_size: int,
+                 raw_stride: int, dropout: float, n_out: int) -> None:
         super().__init__()
         blocks, c_in = [], 1
         for k, c in enumerate(channels):
@@ -203,7 +214,7 @@ class _Net(nn.Module):
             n_flat = self.body(torch.zeros(1, 1, n_inputs)).shape[1]
         self.head = nn.Sequential(nn.Dropout(dropout), nn.Linear(n_flat, n_out))
 
-    def forward(self, x):
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.head(self.body(x.unsqueeze(1)))
 
 
@@ -221,11 +232,11 @@ def _net_outputs(net: nn.Module, inputs: np.ndarray) -> np.ndarray:
 class _MemoryBatches:
     """Epochs over inputs held in memory, in an order drawn from a seeded generator."""
 
-    def __init__(self, inputs: np.ndarray, targets: np.ndarray, batch_size: int, seed: int):
+    def __init__(self, inputs: np.ndarray, targets: np.ndarray, batch_size: int, seed: int) -> None:
         self.inputs, self.targets, self.batch_size = torch.from_numpy(inputs), torch.from_numpy(targets), batch_size
         self.generator = torch.Generator().manual_seed(seed)
 
-    def epoch(self, epoch: int):
+    def epoch(self, epoch: int) -> Iterator[tuple[torch.Tensor, torch.Tensor]]:
         order = torch.randperm(len(self.targets), generator=self.generator)
         for i in range(0, len(order), self.batch_size):
             idx = order[i:i + self.batch_size]
@@ -236,10 +247,11 @@ class _StreamBatches:
     """Epochs streamed from a corpus split through :class:`TorchWindows`, preprocessed batch by batch (with the
     augmented copies of each window where ``augment`` holds :func:`spallsim.models.augment.settings`)."""
 
-    def __init__(self, windows, prep: Preprocessing, encode, augment=None):
+    def __init__(self, windows: TorchWindows, prep: Preprocessing, encode: _Encoder,
+                 augment: dict | None = None) -> None:
         self.windows, self.prep, self.encode, self.augment = windows, prep, encode, augment
 
-    def epoch(self, epoch: int):
+    def epoch(self, epoch: int) -> Iterator[tuple[torch.Tensor, torch.Tensor]]:
         self.windows.set_epoch(epoch)
         for X, y, extra in self.windows:
             inputs, targets = _preprocess_batch(self.prep, X, y, extra, self.encode, augment=self.augment)
@@ -247,7 +259,8 @@ class _StreamBatches:
                 yield torch.from_numpy(inputs), torch.from_numpy(targets)
 
 
-def _preprocess_batch(prep: Preprocessing, X, y, extra, encode, *, normalise=True, augment=None):
+def _preprocess_batch(prep: Preprocessing, X: Any, y: Any, extra: dict, encode: _Encoder, *, normalise: bool = True,
+                      augment: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Inputs and targets of a streamed batch; with ``augment`` (settings), followed by the augmented copies of
     its windows, seeded by their ``sample_id``."""
     targets, keep = encode(np.asarray(y))
@@ -261,7 +274,8 @@ def _preprocess_batch(prep: Preprocessing, X, y, extra, encode, *, normalise=Tru
     return (prep.normalise(feats) if normalise else feats), targets
 
 
-def _collect(windows, prep: Preprocessing, encode, *, normalise=True, augment=None):
+def _collect(windows: TorchWindows, prep: Preprocessing, encode: _Encoder, *, normalise: bool = True,
+             augment: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Features and targets of every row of a streamed split, in memory (small: the validation split, or the
     envelope representation's few hundred floats per row), with augmented copies where ``augment`` says."""
     parts = [_preprocess_batch(prep, X, y, extra, encode, normalise=normalise, augment=augment)
@@ -281,15 +295,15 @@ class _CNNBase(BaseEstimator):
     _default_label: str
 
     # --- subclass hooks -------------------------------------------------------------------------------------------
-    def _start(self, y=None, classes=None) -> None:
+    def _start(self, y: np.ndarray | None = None, classes: Sequence[str] | None = None) -> None:
         """Fitted label state (classes) from the labels ``y`` or a streamed split's ``classes``."""
         raise NotImplementedError
 
-    def _encode(self, y: np.ndarray):
+    def _encode(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(targets, boolean mask of the rows that train) of labels ``y``."""
         raise NotImplementedError
 
-    def _encode_streamed(self, y: np.ndarray):
+    def _encode_streamed(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`_encode` of the targets :class:`TorchWindows` yields."""
         return self._encode(y)
 
@@ -306,7 +320,7 @@ class _CNNBase(BaseEstimator):
         raise NotImplementedError
 
     # --- fitting --------------------------------------------------------------------------------------------------
-    def fit(self, X, y):
+    def fit(self, X: pd.DataFrame, y: npt.ArrayLike) -> Self:
         """Fit on corpus rows ``X`` (a DataFrame in the shard schema) and labels ``y``; returns self.
 
         ``validation_fraction`` of the rows is held out for early stopping (and, for the regressor, the
@@ -334,8 +348,8 @@ class _CNNBase(BaseEstimator):
         batches = _MemoryBatches(prep.normalise(feats_train), targets_train, self.batch_size, self.random_state)
         return self._train(prep, batches, prep.normalise(feats[val]), targets[val])
 
-    def fit_corpus(self, corpus_dir, train_split: str = "train", validation_split: str = "validation",
-                   label: str | None = None):
+    def fit_corpus(self, corpus_dir: str | os.PathLike[str], train_split: str = "train",
+                   validation_split: str = "validation", label: str | None = None) -> Self:
         """Fit on a generated corpus, streamed from its Parquet shards; returns self.
 
         Parameters
@@ -371,26 +385,28 @@ class _CNNBase(BaseEstimator):
         if not streamed:
             feats, targets = _collect(train, prep, self._encode_streamed, normalise=False, augment=settings)
             prep = prep.fitted(feats)
-            batches = _MemoryBatches(prep.normalise(feats), targets, self.batch_size, self.random_state)
+            batches: _MemoryBatches | _StreamBatches = _MemoryBatches(prep.normalise(feats), targets, self.batch_size,
+                                                                      self.random_state)
         else:
             batches = _StreamBatches(train, prep, self._encode_streamed, settings)
         return self._train(prep, batches, *_collect(val, prep, self._encode_streamed))
 
-    def _train(self, prep: Preprocessing, batches, val_inputs: np.ndarray, val_targets: np.ndarray):
+    def _train(self, prep: Preprocessing, batches: _MemoryBatches | _StreamBatches, val_inputs: np.ndarray,
+               val_targets: np.ndarray) -> Self:
         if len(val_targets) == 0:
             raise ValueError("the validation rows are empty; early stopping needs at least one")
         self.preprocessing_ = prep
         self.input_spec_ = dict(fs_hz=prep.fs_hz, n_samples=prep.n_samples, representation=prep.representation)
-        self.architecture_ = dict(representation=prep.representation, n_inputs=prep.n_inputs,
-                                  channels=[int(c) for c in self.channels], kernel_size=int(self.kernel_size),
-                                  raw_stride=int(self.raw_stride), dropout=float(self.dropout),
-                                  n_out=self._n_outputs())
+        self.architecture_: dict[str, Any] = dict(
+            representation=prep.representation, n_inputs=prep.n_inputs, channels=[int(c) for c in self.channels],
+            kernel_size=int(self.kernel_size), raw_stride=int(self.raw_stride), dropout=float(self.dropout),
+            n_out=self._n_outputs())
         val_t = torch.from_numpy(val_targets)
         with torch.random.fork_rng(devices=[]):  # seeds dropout and the weights without touching the caller's RNG
             torch.manual_seed(self.random_state)
             net = _Net(**self.architecture_)
             opt = torch.optim.Adam(net.parameters(), lr=self.learning_rate, weight_decay=self.weight_decay)
-            self.history_ = {"train_loss": [], "val_loss": []}
+            self.history_: dict[str, list[float]] = {"train_loss": [], "val_loss": []}
             best_loss, best_state, self.best_epoch_ = math.inf, None, 0
             epochs = tqdm(range(int(self.max_epochs)), desc=type(self).__name__, unit="epoch",
                           disable=not self.progress)
@@ -413,7 +429,8 @@ class _CNNBase(BaseEstimator):
         self._finish(val_inputs, val_targets)
         return self
 
-    def _train_epoch(self, net: nn.Module, opt, batches) -> float:
+    def _train_epoch(self, net: nn.Module, opt: torch.optim.Optimizer,
+                     batches: Iterable[tuple[torch.Tensor, torch.Tensor]]) -> float:
         net.train()
         total, n = 0.0, 0
         for x, t in batches:
@@ -450,7 +467,7 @@ class _CNNBase(BaseEstimator):
         return _augment.settings(getattr(self, "augment", False))
 
     # --- prediction -----------------------------------------------------------------------------------------------
-    def _outputs(self, X) -> np.ndarray:
+    def _outputs(self, X: pd.DataFrame) -> np.ndarray:
         """The network's outputs [rows, n_out] for corpus rows ``X``."""
         check_is_fitted(self, "net_")
         X = _check_frame(X, self.representation)
@@ -472,7 +489,7 @@ class _CNNBase(BaseEstimator):
         return config, arrays
 
     @classmethod
-    def from_state(cls, config: dict, arrays: dict[str, np.ndarray]):
+    def from_state(cls, config: dict, arrays: dict[str, np.ndarray]) -> Self:
         """The fitted estimator that :meth:`to_state` described."""
         if config.get("class") != cls.__name__:
             raise ValueError(f"config class={config.get('class')!r} is not {cls.__name__!r}")
@@ -496,7 +513,8 @@ class _CNNBase(BaseEstimator):
         raise NotImplementedError
 
 
-def _corpus_input_spec(files, fs_hz, augment=None) -> tuple[float, int]:
+def _corpus_input_spec(files: Iterable[str | os.PathLike[str]], fs_hz: float | None,
+                       augment: dict | None = None) -> tuple[float, int]:
     """:func:`_input_spec` of a corpus split, from its rates and its shards' window lengths (no signal read), or
     of the augmented copies of its windows (``augment``: settings), which may be shorter."""
     fs_rows, lengths = [], []
@@ -577,10 +595,12 @@ class CNNClassifier(ClassifierMixin, _CNNBase):
 
     _default_label = "fault"
 
-    def __init__(self, representation="envelope", fs_hz=None, max_order=20.0, order_resolution=0.05,
-                 background_orders=1.0, channels=(16, 32, 32), kernel_size=7, raw_stride=16, dropout=0.2,
-                 learning_rate=1e-3, weight_decay=1e-4, batch_size=32, max_epochs=100, patience=10,
-                 validation_fraction=0.2, random_state=0, progress=False, augment=False):
+    def __init__(self, representation: str = "envelope", fs_hz: float | None = None, max_order: float = 20.0,
+                 order_resolution: float = 0.05, background_orders: float = 1.0,
+                 channels: Sequence[int] = (16, 32, 32), kernel_size: int = 7, raw_stride: int = 16,
+                 dropout: float = 0.2, learning_rate: float = 1e-3, weight_decay: float = 1e-4, batch_size: int = 32,
+                 max_epochs: int = 100, patience: int = 10, validation_fraction: float = 0.2, random_state: int = 0,
+                 progress: bool = False, augment: bool | dict = False) -> None:
         self.representation = representation
         self.fs_hz = fs_hz
         self.max_order = max_order
@@ -600,35 +620,35 @@ class CNNClassifier(ClassifierMixin, _CNNBase):
         self.progress = progress
         self.augment = augment
 
-    def predict_proba(self, X) -> np.ndarray:
+    def predict_proba(self, X: pd.DataFrame) -> np.ndarray:
         """Class probabilities [rows, classes], columns in ``classes_`` order."""
         return torch.softmax(torch.from_numpy(self._outputs(X)), dim=1).numpy()
 
-    def predict(self, X) -> np.ndarray:
+    def predict(self, X: pd.DataFrame) -> np.ndarray:
         """Predicted label of each row."""
         outputs = self._outputs(X)  # first: NotFittedError before classes_ is looked up
         return self.classes_[np.argmax(outputs, axis=1)]
 
-    def _start(self, y=None, classes=None) -> None:
+    def _start(self, y: np.ndarray | None = None, classes: Sequence[str] | None = None) -> None:
         if y is None and classes is None:
             raise ValueError("label is a numeric column; CNNClassifier needs one of class names (e.g. 'fault')")
         self.classes_ = np.unique(y) if y is not None else np.asarray(classes)
         if len(self.classes_) < 2:
             raise ValueError(f"y has the single class {self.classes_.tolist()}; a classifier needs >= 2")
 
-    def _encode(self, y: np.ndarray):
+    def _encode(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return np.searchsorted(self.classes_, y).astype(np.int64), np.ones(len(y), bool)
 
-    def _encode_streamed(self, y: np.ndarray):
+    def _encode_streamed(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return y.astype(np.int64), np.ones(len(y), bool)  # TorchWindows gives indices into classes_ already
 
     def _n_outputs(self) -> int:
         return len(self.classes_)
 
-    def _loss(self, out, targets):
+    def _loss(self, out: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
         return nn.functional.cross_entropy(out, targets)
 
-    def _split(self, targets):
+    def _split(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n_val = max(math.ceil(self.validation_fraction * len(targets)), len(self.classes_))
         return train_test_split(np.arange(len(targets)), test_size=n_val, stratify=targets,
                                 random_state=self.random_state)
@@ -683,10 +703,12 @@ class CNNRegressor(RegressorMixin, _CNNBase):
 
     _default_label = "defect_length_mm"
 
-    def __init__(self, representation="raw", fs_hz=None, max_order=20.0, order_resolution=0.05,
-                 background_orders=1.0, channels=(16, 32, 32), kernel_size=7, raw_stride=16, dropout=0.2,
-                 learning_rate=1e-3, weight_decay=1e-4, batch_size=32, max_epochs=40, patience=15,
-                 validation_fraction=0.2, random_state=0, progress=False, interval_alpha=0.1):
+    def __init__(self, representation: str = "raw", fs_hz: float | None = None, max_order: float = 20.0,
+                 order_resolution: float = 0.05, background_orders: float = 1.0,
+                 channels: Sequence[int] = (16, 32, 32), kernel_size: int = 7, raw_stride: int = 16,
+                 dropout: float = 0.2, learning_rate: float = 1e-3, weight_decay: float = 1e-4, batch_size: int = 32,
+                 max_epochs: int = 40, patience: int = 15, validation_fraction: float = 0.2, random_state: int = 0,
+                 progress: bool = False, interval_alpha: float = 0.1) -> None:
         self.representation = representation
         self.fs_hz = fs_hz
         self.max_order = max_order
@@ -706,12 +728,12 @@ class CNNRegressor(RegressorMixin, _CNNBase):
         self.progress = progress
         self.interval_alpha = interval_alpha
 
-    def predict(self, X) -> np.ndarray:
+    def predict(self, X: pd.DataFrame) -> np.ndarray:
         """Predicted defect length [mm] of each row: the median head (healthy rows get one too: pair the
         regressor with a classifier)."""
         return np.exp(self._heads(X)[:, 1])
 
-    def predict_interval(self, X, alpha=None) -> np.ndarray:
+    def predict_interval(self, X: pd.DataFrame, alpha: float | None = None) -> np.ndarray:
         """Conformal prediction interval [mm], shape [rows, 2]; it always contains :meth:`predict`.
 
         ``alpha`` (None: ``interval_alpha``) may differ from ``interval_alpha``: the calibration is redone at
@@ -722,7 +744,7 @@ class CNNRegressor(RegressorMixin, _CNNBase):
         lo, hi = self._calibrated(q, alpha)
         return np.exp(np.column_stack([lo, hi]))
 
-    def _heads(self, X) -> np.ndarray:
+    def _heads(self, X: pd.DataFrame) -> np.ndarray:
         return _sorted_heads(self._outputs(X))
 
     def _calibrated(self, q: np.ndarray, alpha: float) -> tuple[np.ndarray, np.ndarray]:
@@ -739,11 +761,11 @@ class CNNRegressor(RegressorMixin, _CNNBase):
         super()._check_params()
         check_range("interval_alpha", self.interval_alpha, 0.0, 1.0)
 
-    def _start(self, y=None, classes=None) -> None:
+    def _start(self, y: np.ndarray | None = None, classes: Sequence[str] | None = None) -> None:
         if classes is not None:
             raise ValueError(f"label is a string column (classes {classes[:3]}); CNNRegressor needs lengths [mm]")
 
-    def _encode(self, y: np.ndarray):
+    def _encode(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         y = np.asarray(y, dtype=float)
         keep = np.isfinite(y)
         if np.any(y[keep] <= 0):
@@ -758,16 +780,16 @@ class CNNRegressor(RegressorMixin, _CNNBase):
         a = float(self.interval_alpha)
         return torch.tensor([a / 2, 0.5, 1 - a / 2])
 
-    def _loss(self, out, targets):
+    def _loss(self, out: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
         err = targets[:, None] - out
         q = self._quantiles()
         return torch.maximum(q * err, (q - 1) * err).mean()
 
-    def _split(self, targets):
+    def _split(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n_val = max(math.ceil(self.validation_fraction * len(targets)), 1)
         return train_test_split(np.arange(len(targets)), test_size=n_val, random_state=self.random_state)
 
-    def _finish(self, val_inputs, val_targets) -> None:
+    def _finish(self, val_inputs: np.ndarray, val_targets: np.ndarray) -> None:
         q, t = _sorted_heads(_net_outputs(self.net_, val_inputs)), val_targets.astype(float)
         self.conformal_scores_ = np.sort(np.maximum(q[:, 0] - t, t - q[:, 2]))
         a, n = float(self.interval_alpha), len(val_targets)
@@ -788,5 +810,5 @@ def _sorted_heads(out: np.ndarray) -> np.ndarray:
     return np.sort(out.astype(float), axis=1)
 
 
-CNNClassifier.__doc__ = CNNClassifier.__doc__.replace("{common}", _COMMON_PARAMS_DOC)
-CNNRegressor.__doc__ = CNNRegressor.__doc__.replace("{common}", _COMMON_PARAMS_DOC)
+CNNClassifier.__doc__ = (CNNClassifier.__doc__ or "").replace("{common}", _COMMON_PARAMS_DOC)
+CNNRegressor.__doc__ = (CNNRegressor.__doc__ or "").replace("{common}", _COMMON_PARAMS_DOC)

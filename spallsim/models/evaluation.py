@@ -6,9 +6,13 @@ prints, the headline metric last.
 
 from __future__ import annotations
 
+import os
+from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 import scipy.signal
 import scipy.stats
@@ -27,15 +31,18 @@ CWRU_RECORDS = {"healthy": (97,), "outer_race": (135, 201, 238), "inner_race": (
                 "ball": (122, 189, 226)}
 FAULT_TYPES = tuple(CWRU_RECORDS)
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
-def plot_functions():
+
+def plot_functions() -> tuple[Callable[..., Figure], Callable[[Figure, str | os.PathLike[str]], None]]:
     """matplotlib's ``(new_figure, save_figure)`` of :mod:`spallsim.plotting`, once the ``plot`` extra is checked
     (:class:`~spallsim.plotting.PlotExtraMissing`, one line, otherwise)."""
     plotting.check_plotting()
     return plotting.new_figure, plotting.save_figure
 
 
-def _prepare_out(out_dir) -> Path:
+def _prepare_out(out_dir: str | os.PathLike[str]) -> Path:
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ValueError(f"out={str(out)!r} is a file; give a folder")
@@ -43,7 +50,7 @@ def _prepare_out(out_dir) -> Path:
     return out
 
 
-def load_model(model_dir):
+def load_model(model_dir: str | os.PathLike[str]) -> tuple[Any, dict]:
     """A saved model and its metadata (``task``: detect | size), refusing folders ``spallsim train`` did not write."""
     est = persist.load(model_dir)
     meta = est.model_metadata_
@@ -64,7 +71,8 @@ def _predict(est, meta, rows, what: str):
 # On a corpus split
 # --------------------------------------------------------------------------------------------------------------
 
-def evaluate_corpus(model_dir, data_dir, out_dir, split: str = "test") -> list[str]:
+def evaluate_corpus(model_dir: str | os.PathLike[str], data_dir: str | os.PathLike[str],
+                    out_dir: str | os.PathLike[str], split: str = "test") -> list[str]:
     """Score a saved model on a corpus split and write ``report.md`` with tables and plots.
 
     Parameters
@@ -103,7 +111,7 @@ def evaluate_corpus(model_dir, data_dir, out_dir, split: str = "test") -> list[s
     return [f"report: {out / 'report.md'}", *lines]
 
 
-def _same_corpus(meta: dict, data_dir) -> bool:
+def _same_corpus(meta: dict, data_dir: str | os.PathLike[str]) -> bool:
     return meta.get("training", {}).get("corpus") == str(Path(data_dir).resolve())
 
 
@@ -172,7 +180,7 @@ def _size_report(est, meta, frame, y, out, new_figure, save_figure):
                       f"size_mae_mm={m['mae_mm']:.4f} coverage_90={cov:.4f}"]
 
 
-def _edges(values, n: int = 4) -> np.ndarray:
+def _edges(values: npt.ArrayLike, n: int = 4) -> np.ndarray:
     """``n`` equal-width bins spanning ``values`` (a single value gets one bin around it)."""
     lo, hi = float(np.min(values)), float(np.max(values))
     if hi <= lo:
@@ -186,14 +194,14 @@ def _edges(values, n: int = 4) -> np.ndarray:
 # On the CWRU recordings
 # --------------------------------------------------------------------------------------------------------------
 
-def _cwru_files(cwru_dir) -> list[Path]:
+def _cwru_files(cwru_dir: str | os.PathLike[str]) -> list[Path]:
     files = sorted(Path(cwru_dir).glob("*.mat"))
     if not files:
         raise ValueError(f"real={str(cwru_dir)!r} holds no .mat files; give the CWRU data folder")
     return files
 
 
-def cwru_windows(cwru_dir, window_s: float, fs_hz: float) -> pd.DataFrame:
+def cwru_windows(cwru_dir: str | os.PathLike[str], window_s: float, fs_hz: float) -> pd.DataFrame:
     """Every CWRU recording in ``cwru_dir`` cut into windows of ``window_s``, resampled to ``fs_hz`` if needed."""
     frames = []
     for f in _cwru_files(cwru_dir):
@@ -215,18 +223,18 @@ def _resample(rows: pd.DataFrame, fs_hz: float) -> pd.DataFrame:
     return rows
 
 
-def _window(meta) -> tuple[float, float]:
+def _window(meta: dict) -> tuple[float, float]:
     """The window length [s] and rate [Hz] real recordings are cut and resampled to for a model."""
     return float(meta["domain"]["window_s"][0]), float(meta["domain"]["fs_hz"][0])
 
 
-def is_fault_type(est, meta) -> bool:
+def is_fault_type(est: Any, meta: dict) -> bool:
     """Whether a saved model names the damaged part (an inner race or a ball among its classes), not only
     whether the outer race is damaged."""
     return meta["task"] == "detect" and bool({"inner_race", "ball"} & {str(c) for c in est.classes_})
 
 
-def check_real_classes(models, cwru_dir) -> None:
+def check_real_classes(models: Iterable[tuple[Any, dict]], cwru_dir: str | os.PathLike[str]) -> None:
     """Refuse, in one line and before any work, a CWRU folder holding no record of a class that one of the
     detection ``models`` (``(estimator, metadata)`` pairs) predicts, or a detector without a ``healthy`` class
     (its detection score is 1 - P(healthy))."""
@@ -247,12 +255,12 @@ def _outer_race_column(p: np.ndarray, classes: list) -> np.ndarray:
     return p[:, classes.index("outer_race")] if "outer_race" in classes else 1.0 - p[:, classes.index("healthy")]
 
 
-def outer_race_score(est, rows) -> np.ndarray:
+def outer_race_score(est: Any, rows: pd.DataFrame) -> np.ndarray:
     """A detector's outer-race score: P(outer_race), else P(not healthy)."""
     return _outer_race_column(est.predict_proba(rows), list(est.classes_))
 
 
-def _model_result(est, meta, rows) -> dict:
+def _model_result(est: Any, meta: dict, rows: pd.DataFrame) -> dict:
     """A trained model's outputs on the windows ``rows``: ``score`` (size models: the length [mm]; binary
     detectors: the outer-race score; fault-type models: 1 - P(healthy)) and, for fault-type models, ``pred``."""
     out = dict(name=f"{meta['class']} ({meta['task']})", task=meta["task"], meta=meta, rows=rows, pred=None,
@@ -265,7 +273,7 @@ def _model_result(est, meta, rows) -> dict:
     return {**out, "score": 1.0 - p[:, classes.index("healthy")], "pred": np.asarray(est.classes_)[p.argmax(axis=1)]}
 
 
-def _line_rule_result(rows) -> dict:
+def _line_rule_result(rows: pd.DataFrame) -> dict:
     """The training-free :class:`~spallsim.models.envelope.EnvelopeLineRule` on ``rows``: its fault types, and as
     score the height of its highest fault line [dB]."""
     from spallsim.models.envelope import EnvelopeLineRule
@@ -276,7 +284,8 @@ def _line_rule_result(rows) -> dict:
                 score=d[:, 1:].max(axis=1), pred=rule.classes_[d.argmax(axis=1)], trained=False)
 
 
-def evaluate_real(model_dirs, cwru_dir, out_dir) -> list[str]:
+def evaluate_real(model_dirs: Iterable[str | os.PathLike[str]], cwru_dir: str | os.PathLike[str],
+                  out_dir: str | os.PathLike[str]) -> list[str]:
     """Score saved models, trained on synthetic data, on the CWRU drive-end recordings.
 
     Parameters
@@ -323,7 +332,9 @@ def evaluate_real(model_dirs, cwru_dir, out_dir) -> list[str]:
     check_real_classes(models, cwru_dir)
     new_figure, save_figure = plot_functions()
     out = _prepare_out(out_dir)
-    results, windows, rules = [], {}, {}
+    results: list[dict[str, Any]] = []
+    windows: dict[tuple[float, float], pd.DataFrame] = {}
+    rules: dict[tuple[float, float], dict[str, Any]] = {}
     for est, meta in models:
         key = _window(meta)
         if key not in windows:
@@ -363,10 +374,14 @@ def _write_real_report(results, cwru_dir, out, new_figure, save_figure) -> None:
         *_fault_type_sections(results, out, new_figure, save_figure)]) + "\n")
 
 
-def per_record_scores(name: str, task: str, rows, score, pred=None, classes=None) -> pd.DataFrame:
+def per_record_scores(name: str, task: str, rows: pd.DataFrame, score: np.ndarray, pred: npt.ArrayLike | None = None,
+                      classes: Iterable[str] | None = None) -> pd.DataFrame:
     """Per CWRU record: its labels, window count, median score and (detectors) the AUROC of its windows against
     those of the healthy record 97; given predicted labels ``pred``, also the count of its windows predicted as
     each of ``classes`` (``pred <class>``) and the share predicted as its own class (``accuracy``)."""
+    if pred is not None and classes is None:
+        raise ValueError("pred needs classes, the labels whose counts per record are tabled")
+    labels = [] if classes is None else list(classes)
     healthy = rows["record"].to_numpy() == CWRU_HEALTHY
     pred = None if pred is None else np.asarray(pred)
     out = []
@@ -377,13 +392,13 @@ def per_record_scores(name: str, task: str, rows, score, pred=None, classes=None
         row = {"model": name, "record": int(rec), "fault": r["fault"], "size_mm": r["defect_length_mm"],
                "windows": int(idx.size)}
         if pred is not None:
-            row |= {f"pred {c}": int(np.sum(pred[idx] == c)) for c in classes}
+            row |= {f"pred {c}": int(np.sum(pred[idx] == c)) for c in labels}
             row["accuracy"] = float(np.mean(pred[idx] == r["fault"]))
         out.append(row | {"median_score": float(np.median(score[idx])), "auroc_vs_97": auroc})
     return pd.DataFrame(out)
 
 
-def detection_aurocs(rows, score) -> dict:
+def detection_aurocs(rows: pd.DataFrame, score: npt.ArrayLike) -> dict[str, float]:
     """AUROC [-] of the windows of the healthy record 97 against those of 135 and 238
     (``auroc_healthy_vs_outer``), of 201 (``auroc_201``) and of every faulty record (``auroc_all_faults``)."""
     rec, faulty = rows["record"].to_numpy(), (rows["fault"] != "healthy").to_numpy()
@@ -395,7 +410,7 @@ def detection_aurocs(rows, score) -> dict:
     return out
 
 
-def fault_type_metrics(y_true, y_pred) -> dict:
+def fault_type_metrics(y_true: Iterable[str], y_pred: Iterable[str]) -> dict[str, Any]:
     """Fault-type scores of predicted labels: ``macro_f1`` and ``accuracy`` over :data:`FAULT_TYPES`,
     ``per_class`` (:func:`spallsim.models.metrics.class_metrics`), ``confusion`` (rows true, columns predicted)
     over ``classes``: the four fault types, then any other class that was predicted."""
@@ -417,7 +432,7 @@ def _headline(r: dict) -> dict:
     return h
 
 
-def _size_rank(rows, score) -> float:
+def _size_rank(rows: pd.DataFrame, score: np.ndarray) -> float:
     outer = rows["fault"].to_numpy() == "outer_race"
     per = pd.DataFrame({"size": rows["defect_length_mm"][outer], "s": score[outer]}).groupby("size")["s"].median()
     return float(scipy.stats.spearmanr(per.index, per.to_numpy()).statistic) if len(per) > 1 else float("nan")

@@ -11,9 +11,13 @@ from __future__ import annotations
 
 import json
 import math
+import os
+from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 from sklearn.base import clone
 from sklearn.impute import SimpleImputer
@@ -70,7 +74,7 @@ def octave_bands(fs_hz: float, n_octaves: int = N_OCTAVES) -> list[tuple[float, 
     return [(0.0, edges[0]), *zip(edges[:-1], edges[1:], strict=True)]
 
 
-def band_powers_db(x, fs_hz: float, bands) -> np.ndarray:
+def band_powers_db(x: npt.ArrayLike, fs_hz: float, bands: Sequence[tuple[float, float]]) -> np.ndarray:
     """Power in each band relative to the total [dB], from the rFFT of the mean-removed signal.
 
     Parameters
@@ -96,7 +100,7 @@ def band_powers_db(x, fs_hz: float, bands) -> np.ndarray:
     return np.array([10 * np.log10(v / total) if v > 0 else _FLOOR_DB for v in inside])
 
 
-def fault_line_hz(row, fault: str) -> float:
+def fault_line_hz(row: Any, fault: str) -> float:
     """Kinematic frequency [Hz] of the envelope line whose period a ``fault`` window's impacts follow
     (:data:`CLASS_LINE`), from the row's geometry and ``rpm``."""
     line = CLASS_LINE[check_choice("fault", fault, CLASSES)]
@@ -104,7 +108,7 @@ def fault_line_hz(row, fault: str) -> float:
     return {"bpfo": ff.bpfo_hz, "bpfi": ff.bpfi_hz, "bsf2": 2 * ff.bsf_hz}[line]
 
 
-def impact_rate_hz(e, fs_hz: float, line_hz: float, tolerance: float = 0.02) -> float:
+def impact_rate_hz(e: npt.ArrayLike, fs_hz: float, line_hz: float, tolerance: float = 0.02) -> float:
     """The impact rate [Hz]: the squared envelope's strongest line within +-tolerance of ``line_hz`` (slip).
 
     Parameters
@@ -131,7 +135,7 @@ def impact_rate_hz(e, fs_hz: float, line_hz: float, tolerance: float = 0.02) -> 
     return float(f[near][np.argmax(s[near])]) if near.any() else float(line_hz)
 
 
-def impact_variation(e, fs_hz: float, period_s: float) -> dict:
+def impact_variation(e: npt.ArrayLike, fs_hz: float, period_s: float) -> dict[str, float]:
     """Pass-to-pass variation of the impacts in a squared envelope with a known impact period.
 
     Parameters
@@ -170,7 +174,8 @@ def impact_variation(e, fs_hz: float, period_s: float) -> dict:
             "interval_jitter": float(np.std(np.diff(peaks)) / per), "n_impacts": int(peaks.size)}
 
 
-def pass_to_pass(x, fs_hz: float, line_hz: float, band_hz=None, n_levels: int = 6, tolerance: float = 0.02) -> dict:
+def pass_to_pass(x: npt.ArrayLike, fs_hz: float, line_hz: float, band_hz: tuple[float, float] | None = None,
+                 n_levels: int = 6, tolerance: float = 0.02) -> dict[str, float]:
     """:func:`impact_variation` of a window at the rate measured near ``line_hz`` [Hz], in ``band_hz`` [Hz]
     (None: the kurtogram's band); adds ``rate_hz``, the measured impact rate [Hz]."""
     x = _as_signal(x)
@@ -180,7 +185,7 @@ def pass_to_pass(x, fs_hz: float, line_hz: float, band_hz=None, n_levels: int = 
     return {**impact_variation(e, fs_hz, 1.0 / rate), "rate_hz": rate}
 
 
-def harmonic_decay_db(heights) -> float:
+def harmonic_decay_db(heights: npt.ArrayLike) -> float:
     """Least-squares slope of line heights [dB] over harmonics 1, 2, 3, ... [dB per harmonic]."""
     h = np.asarray(heights, float)
     return float(np.polyfit(np.arange(1, h.size + 1), h, 1)[0])
@@ -214,7 +219,7 @@ def realism_features(rows: pd.DataFrame, n_levels: int = 6, n_octaves: int = N_O
                       pd.DataFrame([w[1] for w in per_window])], axis=1)
 
 
-def _window_features(r, bands, n_levels: int) -> tuple[np.ndarray, dict]:
+def _window_features(r: Any, bands: Sequence[tuple[float, float]], n_levels: int) -> tuple[np.ndarray, dict]:
     """Band powers [dB] and a dict of the kurtogram and pass-to-pass features of one row."""
     x = _as_signal(r.signal)
     k = fast_kurtogram(x, r.fs_hz, n_levels)
@@ -228,8 +233,8 @@ def _window_features(r, bands, n_levels: int) -> tuple[np.ndarray, dict]:
 # Synthetic against real
 # --------------------------------------------------------------------------------------------------------------
 
-def domain_auroc(features, is_real, groups=None, classifier=None, n_splits: int = 5, n_repeats: int = 5,
-                 random_state: int = 0) -> float:
+def domain_auroc(features: npt.ArrayLike, is_real: npt.ArrayLike, groups: npt.ArrayLike | None = None,
+                 classifier: Any = None, n_splits: int = 5, n_repeats: int = 5, random_state: int = 0) -> float:
     """Out-of-fold AUROC of a classifier telling real windows from synthetic ones [-].
 
     Parameters
@@ -286,7 +291,7 @@ def _out_of_fold(model, F, y, w, folds, strata) -> np.ndarray:
     return scores
 
 
-def class_medians(table: pd.DataFrame, features, classes) -> pd.DataFrame:
+def class_medians(table: pd.DataFrame, features: Iterable[str], classes: Iterable[str]) -> pd.DataFrame:
     """Median of each feature per class and side: rows (class, side) in ``classes`` order, synthetic before real,
     columns ``features``."""
     medians = table.groupby(["fault", "side"])[list(features)].median()
@@ -297,7 +302,7 @@ def class_medians(table: pd.DataFrame, features, classes) -> pd.DataFrame:
 COVERAGE_PERCENTILES = (1.0, 99.0)
 
 
-def real_percentiles(table: pd.DataFrame, features, classes) -> pd.DataFrame:
+def real_percentiles(table: pd.DataFrame, features: Sequence[str], classes: Iterable[str]) -> pd.DataFrame:
     """Where the real windows sit in the synthetic ones: per class (rows) and feature (columns), the share [%] of the
     class's synthetic windows below the real windows' median (ties count half; NaN where a side has no finite
     value). Domain randomisation covers the records where this lies inside :data:`COVERAGE_PERCENTILES`; near 0 or
@@ -316,7 +321,7 @@ def real_percentiles(table: pd.DataFrame, features, classes) -> pd.DataFrame:
     return pd.DataFrame.from_dict(rows, orient="index", columns=list(features))
 
 
-def uncovered(percentiles: pd.DataFrame) -> dict:
+def uncovered(percentiles: pd.DataFrame) -> dict[str, dict[str, float]]:
     """Per class, the features whose real median lies outside :data:`COVERAGE_PERCENTILES` of the synthetic
     windows, as {feature: percentile}, the most extreme first."""
     lo, hi = COVERAGE_PERCENTILES
@@ -327,8 +332,8 @@ def uncovered(percentiles: pd.DataFrame) -> dict:
     return out
 
 
-def compared_classes(synthetic: pd.DataFrame, real: pd.DataFrame, classes=None, real_name: str = "real",
-                     data_name: str = "data") -> tuple[list[str], list[str]]:
+def compared_classes(synthetic: pd.DataFrame, real: pd.DataFrame, classes: Iterable[str] | None = None,
+                     real_name: str = "real", data_name: str = "data") -> tuple[list[str], list[str]]:
     """The classes present on both sides, and one line per class skipped for lacking windows on a side.
 
     ``classes`` (None: :data:`CLASSES`) are those asked for; a class asked for by name that a side lacks is refused
@@ -351,7 +356,7 @@ def compared_classes(synthetic: pd.DataFrame, real: pd.DataFrame, classes=None, 
     return out, skipped
 
 
-def macro_f1_on_real(train: pd.DataFrame, real: pd.DataFrame, classes) -> dict:
+def macro_f1_on_real(train: pd.DataFrame, real: pd.DataFrame, classes: Sequence[str]) -> dict[str, Any]:
     """Macro-F1 over ``classes`` on the real windows of an :class:`EnvelopeClassifier` fitted on ``train`` (its
     rows of ``classes``) and of the training-free :class:`EnvelopeLineRule`: ``fault_type_macro_f1``,
     ``line_rule_macro_f1`` [-] and their confusion matrices (rows true, columns predicted, ``classes`` order)."""
@@ -369,7 +374,7 @@ def macro_f1_on_real(train: pd.DataFrame, real: pd.DataFrame, classes) -> dict:
 # Inputs
 # --------------------------------------------------------------------------------------------------------------
 
-def corpus_window(data_dir) -> tuple[float, float]:
+def corpus_window(data_dir: str | os.PathLike[str]) -> tuple[float, float]:
     """The window length [s] and rate [Hz] of a corpus, refusing a folder that is not one or that mixes them."""
     if not (Path(data_dir) / "data").is_dir() or not (Path(data_dir) / "manifest.json").is_file():
         raise ValueError(f"data={str(data_dir)!r} is not a spallsim corpus (no data/ folder or manifest.json); give "
@@ -385,7 +390,7 @@ def corpus_window(data_dir) -> tuple[float, float]:
     return float(dur[0]), float(fs[0])
 
 
-def synthetic_windows(data_dir, window_s: float, fs_hz: float) -> pd.DataFrame:
+def synthetic_windows(data_dir: str | os.PathLike[str], window_s: float, fs_hz: float) -> pd.DataFrame:
     """The corpus' windows of the real bearing's geometry and of :data:`CLASSES`, cut to their first ``window_s``."""
     rows = load(data_dir)
     ref = Bearing.from_catalog(BEARING)
@@ -400,7 +405,7 @@ def synthetic_windows(data_dir, window_s: float, fs_hz: float) -> pd.DataFrame:
     return rows
 
 
-def check_window(window_s, corpus_window_s: float) -> float:
+def check_window(window_s: float | None, corpus_window_s: float) -> float:
     """``window_s`` (None: the corpus' window) within [MIN_WINDOW_S, the corpus' window] [s]."""
     if window_s is None:
         window_s = corpus_window_s
@@ -411,7 +416,9 @@ def check_window(window_s, corpus_window_s: float) -> float:
 # The report
 # --------------------------------------------------------------------------------------------------------------
 
-def realism_report(data_dir, real_dir, out_dir, window_s=None, classes=None, random_state: int = 0) -> list[str]:
+def realism_report(data_dir: str | os.PathLike[str], real_dir: str | os.PathLike[str],
+                   out_dir: str | os.PathLike[str], window_s: float | None = None,
+                   classes: Sequence[str] | None = None, random_state: int = 0) -> list[str]:
     """Write the realism report of a corpus against the CWRU recordings and return its printed lines.
 
     Parameters
@@ -471,7 +478,7 @@ def realism_report(data_dir, real_dir, out_dir, window_s=None, classes=None, ran
                     f"line_rule_macro_f1={f1['line_rule_macro_f1']:.4f}"]
 
 
-def _aurocs(table: pd.DataFrame, features, classes, random_state: int) -> dict:
+def _aurocs(table: pd.DataFrame, features: list[str], classes: Iterable[str], random_state: int) -> dict[str, float]:
     """Domain AUROC over every compared window (``overall``, classes balanced) and within each class."""
     F, real, fault = table[features].to_numpy(float), (table["side"] == "real").to_numpy(), table["fault"].to_numpy()
     out = {"overall": domain_auroc(F, real, fault, random_state=random_state)}
