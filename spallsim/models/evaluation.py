@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -31,11 +31,7 @@ CWRU_RECORDS = {"healthy": (97,), "outer_race": (135, 201, 238), "inner_race": (
                 "ball": (122, 189, 226)}
 FAULT_TYPES = tuple(CWRU_RECORDS)
 
-if TYPE_CHECKING:
-    from matplotlib.figure import Figure
-
-
-def plot_functions() -> tuple[Callable[..., Figure], Callable[[Figure, str | os.PathLike[str]], None]]:
+def plot_functions() -> tuple[Callable[..., Any], Callable[[Any, str | os.PathLike[str]], None]]:
     """matplotlib's ``(new_figure, save_figure)`` of :mod:`spallsim.plotting`, once the ``plot`` extra is checked
     (:class:`~spallsim.plotting.PlotExtraMissing`, one line, otherwise)."""
     plotting.check_plotting()
