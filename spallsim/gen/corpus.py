@@ -78,10 +78,16 @@ def shard_tasks(plan: pd.DataFrame, shard_size: int) -> list[tuple[str, pd.DataF
     return tasks
 
 
-def _generation_rng(row) -> np.random.Generator:
-    """The sample's second stream (the plan used the first): cage phase, slip, noise."""
-    seq = np.random.SeedSequence(int(row["seed_entropy"]), spawn_key=(int(row["sample_id"]), 1))
+def _sample_rng(row, stream: int) -> np.random.Generator:
+    """Stream ``stream`` of the sample (spawn_key (sample_id, stream)): 1 the generation stream (cage phase, slip,
+    noise), 3 the ball diameters; the plan draws from the others (spallsim.gen.plan)."""
+    seq = np.random.SeedSequence(int(row["seed_entropy"]), spawn_key=(int(row["sample_id"]), stream))
     return np.random.default_rng(seq)
+
+
+def _generation_rng(row) -> np.random.Generator:
+    """The sample's generation stream (the plan used the first): cage phase, slip, noise."""
+    return _sample_rng(row, 1)
 
 
 def _ball_deviations_um(row, n_balls: int) -> tuple | None:
@@ -91,8 +97,7 @@ def _ball_deviations_um(row, n_balls: int) -> tuple | None:
     spread = float(_row_value(row, "ball_diameter_variation_um", 0.0))
     if spread == 0.0:
         return None
-    seq = np.random.SeedSequence(int(row["seed_entropy"]), spawn_key=(int(row["sample_id"]), 3))
-    return tuple(spread * (np.random.default_rng(seq).random(n_balls) - 0.5))
+    return tuple(spread * (_sample_rng(row, 3).random(n_balls) - 0.5))
 
 
 def _profile(name: str, edge_fraction: float) -> tuple:
