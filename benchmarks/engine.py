@@ -24,19 +24,14 @@ from scipy.integrate import solve_ivp
 from spallsim.gen import (
     BallDefect,
     Bearing,
+    BearingProblem,
     Case,
     InnerRaceDefect,
     Operating,
     OuterRaceDefect,
-    antialias,
-    packing,
     simulate,
     simulate_batch,
-    statics,
 )
-from spallsim.gen import equations as eq
-from spallsim.gen import integrate as ig
-from spallsim.gen import simulation as sim
 
 FS = 48000.0
 B = Bearing.from_catalog("6205")
@@ -82,41 +77,16 @@ def solve_ivp_acceleration(case: Case, duration_s: float):
     Returns the anti-aliased acceleration, the wall time [s], the number of right-hand-side calls
     and the simulated span [s] (window plus the engine's own settling and filter lead-in).
     """
-    nb = case.bearing.n_balls
-    m = max(2, int(np.ceil(sim.INTERNAL_RATE_HZ / FS)))
-    grid_dt = 1.0 / (m * FS)
-    n_lead = max(64, int(np.ceil(1e-3 * FS)))
-    n_out = int(round(duration_s * FS))
-    # the right-hand side works on LANES lanes: give it LANES copies of the case and read lane 0
-    ki = packing._KernelInputs.of([case] * eq.LANES, (n_out + n_lead) / FS)
-    P = ki.P
-    p = P[:, 0]
-    n_pre = int(np.ceil(statics._pre_roll_s(P, n_lead / FS)[0] * FS))
-    k0 = -n_pre * m
-    Y0 = statics._start_state(ki, np.full(eq.LANES, k0), grid_dt)
-    slot = np.zeros((ki.n_slot, 3, eq.LANES), dtype=np.int64)
-    diag = np.empty((ki.n_slot, eq.N_DIAG, eq.LANES))
-    W = np.empty((eq.N_W, nb, eq.LANES))
-    dY = np.empty_like(Y0)
-    Y = Y0.copy()
-
-    def f(_t, y):
-        # the kernel's lane count is fixed: lanes 1.. hold copies and cost ~0.5 us of each call's ~10 us
-        Y[:] = y[:, None]
-        ig.update_slots(Y, ki.CA, ki.SA, ki.GE, slot, True, np.zeros(eq.LANES))
-        eq.rhs(Y, *ki.kernel(), slot, dY, diag, W)
-        return dY[:, 0].copy()
-
-    t_grid = np.arange(k0, (n_out + n_lead) * m + 1) * grid_dt
-    atol = 1e-6 * sim._error_scale(P, nb)[:, 0]
-    f(0.0, Y0[:, 0])  # compile outside the timing
+    problem = BearingProblem([case], duration_s, FS, method="dp5")
+    f = problem.rhs(lane=0)
+    y0 = problem.y0[:, 0]
+    t_grid = problem.grid_times(lane=0)
+    atol = 1e-6 * problem.error_scale[:, 0]
+    f(0.0, y0)  # compile outside the timing
     t = time.perf_counter()
-    sol = solve_ivp(f, (t_grid[0], t_grid[-1]), Y0[:, 0], method="RK45", rtol=1e-6, atol=atol, t_eval=t_grid)
+    sol = solve_ivp(f, (t_grid[0], t_grid[-1]), y0, method="RK45", rtol=1e-6, atol=atol, t_eval=t_grid)
     seconds = time.perf_counter() - t
-    nv = 3 + nb
-    acc = -(p[eq.K_R] * sol.y[2] + p[eq.C_R] * sol.y[nv + 2]) * p[eq.IM_R]
-    lead = -n_lead * m - k0
-    coarse = antialias._decimate(acc[None, lead:lead + (n_out + 2 * n_lead) * m], m)[0, n_lead:n_lead + n_out]
+    coarse = problem.decimate(problem.resonator_acceleration(sol.y, lane=0), lane=0)
     return coarse, seconds, sol.nfev, t_grid[-1] - t_grid[0]
 
 

@@ -57,17 +57,17 @@ from numba.extending import intrinsic
 from spallsim.gen import (
     BallDefect,
     Bearing,
+    BearingProblem,
     Case,
     InnerRaceDefect,
     Operating,
     OuterRaceDefect,
-    antialias,
-    packing,
+    rk,
     simulate_batch,
-    statics,
 )
 from spallsim.gen import equations as eq
 from spallsim.gen import integrate as ig
+from spallsim.gen import problem as problem_module
 from spallsim.gen import simulation as sim
 from spallsim.gen.equations import (
     C_ROL,
@@ -92,9 +92,9 @@ from spallsim.gen.equations import (
     defect_pass,
     hertz,
 )
-from spallsim.gen.integrate import (
-    EV_BALL,
-    EV_ENTRY_INDEX,
+from spallsim.gen.integrate import EV_BALL, EV_ENTRY_INDEX, _track_events, update_slots
+from spallsim.gen.problem import error_scale
+from spallsim.gen.rk import (
     LOG_1E_4,
     METHODS,
     ST_ACCEPTED,
@@ -102,11 +102,8 @@ from spallsim.gen.integrate import (
     ST_FAILED,
     ST_REJECTED,
     _accept,
-    _dense_output,
     _error_norm,
     _stage,
-    _track_events,
-    update_slots,
 )
 
 FS = 48000.0
@@ -149,7 +146,8 @@ def mix_cases(n_per_class: int, seed: int = 14) -> tuple[list[Case], list[str]]:
 
 def prepare(cases, labels, duration_s: float, tol: float | None = None, max_step_s: float = sim.H_MAX_S):
     """The kernel calls simulate_batch makes for these cases: a list of dicts, one per method, each with the
-    integrate_serial arguments (``_run_same_size``, copied up to the kernel call) and the lanes' class labels."""
+    kernel's arguments (a :class:`spallsim.gen.BearingProblem`'s, as ``_run_same_size`` builds it) and the lanes'
+    class labels."""
     order = sorted(range(len(cases)), key=lambda i: sim._cost_key(cases[i]))
     calls: dict[str, list[int]] = {}
     for i in order:
@@ -157,37 +155,17 @@ def prepare(cases, labels, duration_s: float, tol: float | None = None, max_step
     runs = []
     for method, idx in calls.items():
         cs = [cases[i] for i in idx]
-        tol_m = sim.DEFAULT_TOL[method] if tol is None else tol
-        nb_ = cs[0].bearing.n_balls
-        n_out = int(round(duration_s * FS))
-        m = max(2, math.ceil(sim.INTERNAL_RATE_HZ / FS))
-        grid_dt = 1.0 / (m * FS)
-        n_lead = max(64, math.ceil(1e-3 * FS))
-        t_end = (n_out + n_lead) / FS
-        ki = packing._KernelInputs.of(cs, t_end)
-        n_pre = np.ceil(statics._pre_roll_s(ki.P, n_lead / FS) * FS).astype(np.int64)
-        k0 = -n_pre * m
-        k_first = int(k0.min())
-        n_grid = (n_out + n_lead) * m + 1 - k_first
-        Y0 = statics._start_state(ki, k0, grid_dt)
-        scale = sim._error_scale(ki.P, nb_)
-        inv_scale = np.ascontiguousarray(1.0 / (tol_m * scale))
-        nv = 3 + nb_
-        rows = np.array([2, nv + 2, -1 - nv, -2 - nv], dtype=np.int64)
-        rel_speed, _ = ki.fastest()
-        kind = ki.GE[:, eq.GE_KIND]
-        race = (kind == eq.KIND_OUTER) | (kind == eq.KIND_INNER)
-        per_turn = np.where(race, nb_, np.where(kind >= eq.KIND_BALL_OUT, 1, 0))
-        passes = (per_turn * ki.GE[:, eq.GE_REL]).sum(axis=0) / (2 * math.pi)
-        max_ev = int((t_end - k_first * grid_dt) * passes.max() * 1.5) + 4 * nb_ * max(1, ki.GE.shape[0]) + 4
-        N = ki.P.shape[1]
-        h_max = np.minimum(max_step_s, 0.5 * ig.SLOT_MARGIN_RAD / np.maximum(rel_speed, 1e-9))
+        pr = BearingProblem(cs, duration_s, FS, method=method, tol=tol, max_step_s=max_step_s)
+        ki = pr.inputs
+        N = pr.n_lanes
         lab = [labels[i] for i in idx]
         lab += ["padding"] * (N - len(lab))  # a short last group repeats its last case: not counted
-        runs.append(dict(method=method, labels=lab, ki=ki, scale=scale, n_cases=len(cs), args=dict(
-            P=ki.P, CA=ki.CA, SA=ki.SA, SPD=ki.SPD, GE=ki.GE, GV=ki.GV, Y0=Y0, inv_scale=inv_scale, k0=k0,
-            k_first=k_first, t_end=t_end, h_max=h_max, h_min=sim.H_MIN_S, grid_dt=grid_dt, n_slot=ki.n_slot,
-            dense_rows=rows, n_grid=n_grid, max_ev=max_ev, n_out=n_out, n_lead=n_lead, m=m)))
+        inv_scale = np.ascontiguousarray(1.0 / (pr.tol * pr.error_scale))
+        runs.append(dict(method=method, labels=lab, ki=ki, scale=pr.error_scale, n_cases=len(cs), problem=pr,
+                         args=dict(P=ki.P, CA=ki.CA, SA=ki.SA, SPD=ki.SPD, GE=ki.GE, GV=ki.GV, Y0=pr.y0,
+                                   inv_scale=inv_scale, k0=pr.k0, k_first=pr.k_first, t_end=pr.t_end, h_max=pr.h_max,
+                                   h_min=pr.h_min, grid_dt=pr.grid_dt, n_slot=ki.n_slot, dense_rows=pr.dense_rows,
+                                   n_grid=pr.n_grid, max_ev=pr.max_events, n_out=pr.n_out, n_lead=pr.n_lead, m=pr.m)))
     return runs
 
 
@@ -195,11 +173,20 @@ def outputs(a):
     """Fresh output arrays (out, trace, ev, n_ev, stats) for a run's arguments."""
     N = a["P"].shape[1]
     return (np.zeros((N, 3, a["n_grid"]), dtype=np.float32), np.zeros((N, 0, 0)),
-            np.full((N, a["max_ev"], ig.N_EV), np.nan), np.zeros(N, dtype=np.int64), np.zeros((N, ig.N_STAT)))
+            np.full((N, a["max_ev"], ig.N_EV), np.nan), np.zeros(N, dtype=np.int64), np.zeros((N, rk.N_STAT)))
 
 
 KERNEL_ARGS = ("P", "CA", "SA", "SPD", "GE", "GV", "Y0", "inv_scale", "k0", "k_first", "t_end", "h_max", "h_min",
                "grid_dt", "n_slot", "dense_rows")
+
+
+def kernel_bundles(a, method):
+    """integrate_serial's bundled arguments before the outputs, from a run's arguments (``h_min`` as set there)."""
+    inputs = ig.BearingInputs(a["P"], a["CA"], a["SA"], a["SPD"], a["GE"], a["GV"], a["n_slot"])
+    lanes = rk.Lanes(a["Y0"], a["k0"], a["h_max"], a["inv_scale"])
+    settings = rk.Settings(a["t_end"], ig.H_FIRST_S, a["h_min"], a["Y0"].shape[0] - 2, a["grid_dt"], a["k_first"],
+                           a["n_grid"], a["dense_rows"])
+    return inputs, lanes, settings, METHODS[method]
 
 
 def run_reference(run):
@@ -207,7 +194,7 @@ def run_reference(run):
     a = run["args"]
     res = outputs(a)
     t = time.perf_counter()
-    ig.integrate_serial(*(a[k] for k in KERNEL_ARGS), *res, *METHODS[run["method"]])
+    ig.integrate_serial(*kernel_bundles(a, run["method"]), ig.BearingOutputs(*res))
     return time.perf_counter() - t, res
 
 
@@ -374,13 +361,57 @@ def _analyse_step(Y, P, CA, SA, K, err_w, hs, inv_scale, err, active, slot, diag
             n_rec[1] += 1
 
 
+@nb.njit(inline="always", error_model="numpy")
+def _dense_output(ln, t_old, h, k_first, grid_dt, n_grid, gi, Y, Yn, K, dd, P, dense_rows, rc, val, out, trace):
+    """The driver's dense output (spallsim.gen.rk) with the bearing's output hook (spallsim.gen.integrate._output) in
+    one function, as the driver inlines them."""
+    t_new = t_old + h
+    first = True
+    while gi[ln] - k_first < n_grid:
+        tg = gi[ln] * grid_dt
+        if tg > t_new + 1e-6 * grid_dt:
+            break
+        if first:
+            for i in range(dense_rows.shape[0]):
+                r = dense_rows[i]
+                r = r if r >= 0 else -1 - r
+                y0 = Y[r, ln]
+                dy = Yn[r, ln] - y0
+                rc[i, 0] = y0
+                rc[i, 1] = dy
+                rc[i, 2] = h * K[0, r, ln] - dy
+                rc[i, 3] = dy - h * K[6, r, ln] - rc[i, 2]
+                rc[i, 4] = 0.0 if dd[0] == 0.0 else h * (
+                    dd[0] * K[0, r, ln] + dd[1] * K[1, r, ln] + dd[2] * K[2, r, ln] + dd[3] * K[3, r, ln]
+                    + dd[4] * K[4, r, ln] + dd[5] * K[5, r, ln] + dd[6] * K[6, r, ln])
+            first = False
+        th = (tg - t_old) / h
+        for i in range(dense_rows.shape[0]):
+            a = rc[i, 3] + (1.0 - th) * rc[i, 4]
+            b = rc[i, 2] + th * a
+            c = rc[i, 1] + (1.0 - th) * b
+            if dense_rows[i] >= 0:
+                val[i] = rc[i, 0] + th * c
+            else:
+                dc = -b + (1.0 - th) * (a - th * rc[i, 4])
+                val[i] = (c + th * dc) / h
+        out[ln, 0, gi[ln] - k_first] = -(P[K_R, ln] * val[0] + P[eq.C_R, ln] * val[1]) * P[IM_R, ln]
+        out[ln, 1, gi[ln] - k_first] = val[2]
+        out[ln, 2, gi[ln] - k_first] = val[3]
+        for i in range(trace.shape[1]):
+            trace[ln, i, gi[ln] - k_first] = val[4 + i]
+        gi[ln] += 1
+
+
 @nb.njit(**JIT)
 def profiled_group(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
                    dense_rows, out, trace, ev, n_ev, stats, tab, err_w, dd, n_inner, q_exp,
                    T, NT, analyse, esum, rec_h, rec_err, rec_erest, rec_row, rec_row2, rec_info, n_rec,
                    snap_stride, snap_Y, snap_h, snap_take, snap_slot, snap_phase, n_snap, lane_iters):
-    """integrate.integrate_group, statement for statement, with cycle-counter reads around its parts (T, NT: ticks
-    and counts per section) and, with ``analyse``, the step records and state snapshots (``_analyse_step``)."""
+    """integrate.integrate_group (the driver of spallsim.gen.rk with the bearing's hooks of spallsim.gen.integrate
+    inlined) statement for statement, less the stage times (the bearing's right-hand side reads its time from the
+    state), with cycle-counter reads around its parts (T, NT: ticks and counts per section) and, with ``analyse``,
+    the step records and state snapshots (``_analyse_step``)."""
     t_start = _rdtsc()
     ns = Y0.shape[0]
     L = LANES
@@ -473,7 +504,7 @@ def profiled_group(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_
             NT[S_DEFECT] += 1 if d else 0
             NT[S_TAIL] += 1
         t0 = _rdtsc()
-        _error_norm(K, err_w, hs, inv_scale, err)
+        _error_norm(K, err_w, hs, inv_scale, err, ns - 2)
         t1 = _rdtsc()
         T[S_ERR] += t1 - t0
         NT[S_ERR] += 1
@@ -573,7 +604,7 @@ def run_profiled(run, analyse: bool):
         lane_iters = np.zeros(LANES, np.int64)
         t = time.perf_counter()
         profiled_group(*(ga[k] for k in KERNEL_ARGS), out[s], trace[s], g_ev, g_n_ev, g_stats,
-                       *METHODS[run["method"]], T, NT, analyse, *rec.values(), stride, *snap.values(), lane_iters)
+                       *METHODS[run["method"]][:5], T, NT, analyse, *rec.values(), stride, *snap.values(), lane_iters)
         wall = time.perf_counter() - t
         ev[s], n_ev[s], stats[s] = g_ev, g_n_ev, g_stats
         groups.append(dict(T=T, NT=NT, wall=wall, rec=rec, snap=snap, lane_iters=lane_iters, g=g,
@@ -586,7 +617,7 @@ def run_profiled(run, analyse: bool):
 
 def stability_function(method: str, z):
     """R(z) of a pair's propagated solution (METHODS tableau) on y' = lambda y, z = h lambda."""
-    tab, _, _, _, _ = METHODS[method]
+    tab = METHODS[method].tab
     n_inner = {"dp5": 5, "rk4": 3}[method]
     K = [z * 1.0]
     for s in range(n_inner):
@@ -620,7 +651,7 @@ def jacobian_ratios(run, groups):
         ga, snap = grp["ga"], grp["snap"]
         ki = run["ki"].lanes(np.arange(grp["g"] * LANES, (grp["g"] + 1) * LANES))
         P = ga["P"]
-        scale = sim._error_scale(P, BEARING.n_balls)
+        scale = error_scale(P, BEARING.n_balls)
         ns = ga["Y0"].shape[0]
         diag = np.empty((ga["n_slot"], eq.N_DIAG, LANES))
         W = np.empty((eq.N_W, BEARING.n_balls, LANES))
@@ -669,15 +700,13 @@ def fixed_step_probe(cases, labels, hs_us, duration_s=0.03):
     """Per method (healthy: dp5, defective: rk4): whether fixed steps h (tol 1e12, max_step_s = h; a step below
     h / 2, i.e. any rejection, ends the lane as a blow-up) run stable, against the adaptive run: the internal-grid
     resonator acceleration's RMS below 3x the adaptive one's, and its largest relative L2 deviation."""
-    def decimated(a, out, n):
-        lead = -a["n_lead"] * a["m"] - a["k_first"]
-        span = slice(lead, lead + (a["n_out"] + 2 * a["n_lead"]) * a["m"])
-        return antialias._decimate(out[:n, 0, span], a["m"])[:, a["n_lead"]:a["n_lead"] + a["n_out"]]
+    def decimated(run, out, n):
+        return run["problem"].decimate(out[:n, 0])
 
     adaptive = {r["method"]: r for r in prepare(cases, labels, duration_s)}
     for r in adaptive.values():
         r["out"] = run_reference(r)[1][0]
-        r["acc"] = decimated(r["args"], r["out"], r["n_cases"])
+        r["acc"] = decimated(r, r["out"], r["n_cases"])
     result = {}
     for h in hs_us:
         for run in prepare(cases, labels, duration_s, tol=1e12, max_step_s=h * 1e-6):
@@ -691,7 +720,7 @@ def fixed_step_probe(cases, labels, hs_us, duration_s=0.03):
             ok = not failed and bool(np.all(np.isfinite(rms)) and np.all(rms < 3 * rms_ref))
             err = math.nan
             if ok:
-                acc, acc_ref = decimated(run["args"], res[0], n), adaptive[run["method"]]["acc"]
+                acc, acc_ref = decimated(run, res[0], n), adaptive[run["method"]]["acc"]
                 err = float(np.max(np.linalg.norm(acc - acc_ref, axis=1) / np.linalg.norm(acc_ref, axis=1)))
             result.setdefault(run["method"], []).append((h, "stable" if ok else "blows up" if failed else "grows", err))
     return result
@@ -888,8 +917,8 @@ def cache_census():
     arithmetic instructions and NRT_incref/decref call sites, per kernel (objdump on the object code in the cache
     files; empty without objdump)."""
     out = {}
-    kernels = (("rhs", eq.rhs), ("defect_pass", eq.defect_pass), ("_stage", ig._stage),
-               ("_error_norm", ig._error_norm), ("_accept", ig._accept), ("update_slots", ig.update_slots),
+    kernels = (("rhs", eq.rhs), ("defect_pass", eq.defect_pass), ("_stage", rk._stage),
+               ("_error_norm", rk._error_norm), ("_accept", rk._accept), ("update_slots", ig.update_slots),
                ("integrate_group", ig.integrate_group))
     for name, disp in kernels:
         try:
@@ -921,12 +950,14 @@ def cache_census():
 # the stages of simulate_batch
 
 def stage_profile(cases, duration_s, reps=3):
-    """simulate_batch's wall time split into its stages, by timing wrappers on the names simulation.py calls."""
-    names = {"_start_state": "statics", "integrate_serial": "kernel", "_check_plausible": "plausibility check",
-             "_decimate": "decimation", "_events_frame": "events frame", "_traces": "traces"}
+    """simulate_batch's wall time split into its stages, by timing wrappers on the names simulation.py and
+    problem.py call."""
+    names = {(problem_module, "_start_state"): "statics", (problem_module, "integrate_serial"): "kernel",
+             (sim, "_check_plausible"): "plausibility check", (problem_module, "_decimate"): "decimation",
+             (sim, "_events_frame"): "events frame", (sim, "_traces"): "traces"}
     acc: dict[str, list[float]] = {v: [] for v in [*names.values(), "packing", "total"]}
-    orig = {k: getattr(sim, k) for k in names}
-    orig_ki = sim._KernelInputs
+    orig = {k: getattr(*k) for k in names}
+    orig_ki = problem_module._KernelInputs
     spent: dict[str, float] = {}
 
     def wrap(fn, label):
@@ -948,9 +979,9 @@ def stage_profile(cases, duration_s, reps=3):
                 spent["packing"] = spent.get("packing", 0.0) + time.perf_counter() - t
 
     try:
-        for k, label in names.items():
-            setattr(sim, k, wrap(orig[k], label))
-        sim._KernelInputs = TimedInputs
+        for (module, k), label in names.items():
+            setattr(module, k, wrap(orig[module, k], label))
+        problem_module._KernelInputs = TimedInputs
         for _ in range(reps):
             spent.clear()
             t = time.perf_counter()
@@ -959,9 +990,9 @@ def stage_profile(cases, duration_s, reps=3):
             for k in acc:
                 acc[k].append(spent.get(k, 0.0))
     finally:
-        for k in names:
-            setattr(sim, k, orig[k])
-        sim._KernelInputs = orig_ki
+        for module, k in names:
+            setattr(module, k, orig[module, k])
+        problem_module._KernelInputs = orig_ki
     return {k: float(np.median(v)) for k, v in acc.items()}
 
 
@@ -969,21 +1000,27 @@ def stage_profile(cases, duration_s, reps=3):
 # vector probe (subprocess)
 
 def fresh_engine():
-    """integrate_group and every kernel it calls compiled anew in this process (no cache), so that LLVM options
-    set here apply to all of them."""
+    """integrate_serial, the driver and every kernel they call compiled anew in this process (no cache), so that
+    LLVM options set here apply to all of them."""
     flags = dict(error_model="numpy", nogil=True)
 
-    def clone(f, **names):
+    def clone(f, inline=False, **names):
         g = dict(f.py_func.__globals__)
         g.update(names)
         py = f.py_func
-        return nb.njit(**flags)(pytypes.FunctionType(py.__code__, g, py.__name__, py.__defaults__, py.__closure__))
+        fn = pytypes.FunctionType(py.__code__, g, py.__name__, py.__defaults__, py.__closure__)
+        return nb.njit(inline="always")(fn) if inline else nb.njit(**flags)(fn)
 
-    k = {"defect_pass": clone(eq.defect_pass), "_stage": clone(ig._stage), "_error_norm": clone(ig._error_norm),
-         "_accept": clone(ig._accept), "update_slots": clone(ig.update_slots)}
+    k = {"defect_pass": clone(eq.defect_pass), "_stage": clone(rk._stage), "_error_norm": clone(rk._error_norm),
+         "_accept": clone(rk._accept), "update_slots": clone(ig.update_slots)}
     k["rhs"] = clone(eq.rhs, defect_pass=k["defect_pass"])
-    k["integrate_group"] = clone(ig.integrate_group, rhs=k["rhs"], _stage=k["_stage"], _error_norm=k["_error_norm"],
-                                 _accept=k["_accept"], update_slots=k["update_slots"])
+    # the driver's hooks (inlined), then the driver with them and its own kernels
+    hooks = {"rhs": clone(ig._rhs, inline=True, rhs=k["rhs"]),
+             "before_step": clone(ig._before_step, inline=True, update_slots=k["update_slots"])}
+    k["integrate_group"] = clone(ig.integrate_group, _stage=k["_stage"], _error_norm=k["_error_norm"],
+                                 _accept=k["_accept"], **hooks)
+    k["_integrate_group_slice"] = clone(ig._integrate_group_slice, integrate_group=k["integrate_group"])
+    k["integrate_serial"] = clone(ig.integrate_serial, _integrate_group_slice=k["_integrate_group_slice"])
     return k
 
 
@@ -999,7 +1036,7 @@ def vector_probe(path: str) -> None:
         llvm.set_option("", opt)
     t = time.perf_counter()
     kernels = fresh_engine()
-    group, rhs = kernels["integrate_group"], kernels["rhs"]
+    serial, rhs = kernels["integrate_serial"], kernels["rhs"]
     result: dict = {"same_bits": True, "ref_s": [], "vec_s": [], "rhs_ref_ns": [], "rhs_vec_ns": []}
     for rep in range(4):
         ref_total = vec_total = 0.0
@@ -1009,13 +1046,7 @@ def vector_probe(path: str) -> None:
             res = outputs(a)
             out, trace, ev, n_ev, stats = res
             t0 = time.perf_counter()
-            for g in range(a["P"].shape[1] // LANES):
-                ga = group_slice(a, g)
-                s = slice(g * LANES, (g + 1) * LANES)
-                g_ev = np.full((LANES, ev.shape[1], ev.shape[2]), np.nan)
-                g_n, g_st = np.zeros(LANES, dtype=np.int64), np.zeros((LANES, stats.shape[1]))
-                group(*(ga[k] for k in KERNEL_ARGS), out[s], trace[s], g_ev, g_n, g_st, *METHODS[run["method"]])
-                ev[s], n_ev[s], stats[s] = g_ev, g_n, g_st
+            serial(*kernel_bundles(a, run["method"]), ig.BearingOutputs(*res))
             vec_t = time.perf_counter() - t0
             if rep == 0:
                 result["compile_s"] = time.perf_counter() - t - vec_t

@@ -15,13 +15,14 @@ from spallsim.gen.parameters import (
     rounded_profile,
     sloped_profile,
 )
+from spallsim.gen.problem import BearingProblem
 from spallsim.gen.sensor import SensorParams, measure
 from spallsim.gen.simulation import Case, ImplausibleRunError, SimulationResult, simulate, simulate_batch
 from spallsim.gen.spec import CorpusSpec, load_preset, load_spec
 
 __all__ = [
-    "CATALOG", "RECTANGULAR", "BallDefect", "Bearing", "Case", "CorpusSpec", "Dynamics", "FaultFrequencies",
-    "ImplausibleRunError", "InnerRaceDefect", "Operating", "OuterRaceDefect", "SensorParams", "SimulationResult",
-    "SpeedProfile", "generate", "load_preset", "load_spec", "measure", "regenerate", "rounded_profile", "simulate",
-    "simulate_batch", "sloped_profile",
+    "CATALOG", "RECTANGULAR", "BallDefect", "Bearing", "BearingProblem", "Case", "CorpusSpec", "Dynamics",
+    "FaultFrequencies", "ImplausibleRunError", "InnerRaceDefect", "Operating", "OuterRaceDefect", "SensorParams",
+    "SimulationResult", "SpeedProfile", "generate", "load_preset", "load_spec", "measure", "regenerate",
+    "rounded_profile", "simulate", "simulate_batch", "sloped_profile",
 ]

@@ -1,22 +1,27 @@
-"""Adaptive embedded Runge-Kutta integration of many bearings at once, with dense output and events.
+"""The bearing model as a problem of the Runge-Kutta driver (:mod:`spallsim.gen.rk`): its hooks, defect slots
+and ground-truth events, and the runners that integrate a whole batch of bearings on all cores.
 
 Why this design: the contacts make the system stiff (the balls' radial contact modes at 50-90 kHz),
 but they change fast only while a ball passes the defect. A fixed step must be small everywhere; an
 embedded pair takes small steps only around entry, impacts and exit, and stability-limited larger
-ones between. Each lane of a group keeps its *own* time and step size, so one lane's impact does
-not slow the others, while the arithmetic of all lanes still runs side by side in SIMD registers.
-Samples on a uniform fine grid come from the pair's continuous extension (Hairer, Norsett & Wanner,
-"Solving ODEs I", sec. II.6), never from the internal steps. Two pairs share the driver
-(``METHODS``): Dormand-Prince 5(4) and classical RK4 with its FSAL 3rd-order companion.
+ones between. Each lane of a group keeps its *own* time and step size (the driver's), so one lane's
+impact does not slow the others.
+
+What is the bearing's, not the driver's: the right-hand side (:func:`spallsim.gen.equations.rhs`), the defect
+slots updated before each step (:func:`update_slots`), the pass records updated after each accepted step
+(:func:`_track_events`) and the output channels, the resonator's acceleration y_r'' = -(k_r z + c_r z') / m_r and
+the inner race's x_in'', y_in'' (:func:`_output`). :data:`integrate_group` is the driver compiled for these hooks.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
+from spallsim.gen import rk
 from spallsim.gen.equations import (
     C_R,
     D_ANY,
@@ -52,49 +57,71 @@ from spallsim.gen.equations import (
     rhs,
 )
 
-# An embedded explicit pair, as arrays the driver reads: TAB row s (s < n_inner) gives stage s + 2
-# from K[0..5], row n_inner the propagated solution; ERR weights K[0..6] (K[6] = f(new solution),
-# reused as the next K[0]) for the error estimate; DD the continuous extension (zeros: the cubic
-# Hermite interpolant); n_inner the stages between; q_exp the controller's exponent,
-# 1 / (order of the estimate + 1).
-#
-# Dormand-Prince 5(4) (Hairer, Norsett & Wanner, DOPRI5), 6 evaluations per step, 4th-order dense output.
-DP5_TAB = np.array([
-    [1 / 5, 0, 0, 0, 0, 0],
-    [3 / 40, 9 / 40, 0, 0, 0, 0],
-    [44 / 45, -56 / 15, 32 / 9, 0, 0, 0],
-    [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0, 0],
-    [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656, 0],
-    [35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84],
-])
-DP5_ERR = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
-DP5_DD = np.array([-12715105075 / 11282082432, 0, 87487479700 / 32700410799, -10690763975 / 1880347072,
-                   701980252875 / 199316789632, -1453857185 / 822651844, 69997945 / 29380423])
-# Classical RK4 with the FSAL 3rd-order companion b = (1/6, 1/3, 1/3, 0, 1/6) (error h (k4 - k5) / 6),
-# 4 evaluations per step. Its stability interval on the imaginary axis reaches 2.83 (DOPRI5's,
-# lightly damped, about 1.9), which is what bounds the step between impacts: the balls' radial
-# contact modes at 50-90 kHz.
-RK4_TAB = np.array([
-    [1 / 2, 0, 0, 0, 0, 0],
-    [0, 1 / 2, 0, 0, 0, 0],
-    [0, 0, 1, 0, 0, 0],
-    [1 / 6, 1 / 3, 1 / 3, 1 / 6, 0, 0],
-    [0, 0, 0, 0, 0, 0],
-    [0, 0, 0, 0, 0, 0],
-])
-RK4_ERR = np.array([0, 0, 0, 1 / 6, 0, 0, -1 / 6])
-METHODS = {"dp5": (DP5_TAB, DP5_ERR, DP5_DD, 5, 0.2), "rk4": (RK4_TAB, RK4_ERR, np.zeros(7), 3, 0.25)}
-
 # Event record columns.
 EV_BALL, EV_ENTRY, EV_LIFTOFF, EV_BOTTOM, EV_EXIT_IMPACT, EV_EXIT, EV_ENTRY_INDEX = 0, 1, 2, 3, 4, 5, 6
 N_EV = 7
-# Per-lane statistics.
-ST_ACCEPTED, ST_REJECTED, ST_FAILED, ST_FAIL_T = 0, 1, 2, 3
-N_STAT = 4
 
-LOG_1E_4 = math.log(1e-4)  # the PI controller's memory of the last error, floored
 SLOT_MARGIN_RAD = 0.02  # a ball this close before the entry edge already holds a slot
 ACTIVE_PAD_RAD = 2e-3  # a slot this close to its span (beyond the step's motion) is evaluated
+#: The bearing's first step is at most this [s] (below its step cap).
+H_FIRST_S = 1e-6
+
+
+class BearingInputs(NamedTuple):
+    """The right-hand side's inputs over lanes (see :func:`spallsim.gen.equations.rhs`), and the defect slots per
+    lane (see :func:`update_slots`)."""
+
+    P: np.ndarray
+    CA: np.ndarray
+    SA: np.ndarray
+    SPD: np.ndarray
+    GE: np.ndarray
+    GV: np.ndarray
+    n_slot: int
+
+
+class BearingOutputs(NamedTuple):
+    """What a batch run fills in, over lanes.
+
+    Attributes
+    ----------
+    out : ndarray of float32, shape (N, 3, n_grid)
+        Channels y_r'', x_in'', y_in'' [m/s^2]; out[l, :, i] at grid index k_first + i.
+    trace : ndarray, shape (N, len(dense_rows) - 4, n_grid)
+        The dense rows after the first four (an empty second axis for none).
+    ev, n_ev : ndarray
+        Pass records (N, max_events, N_EV), NaN where an event did not occur, and their count.
+    stats : ndarray, shape (N, rk.N_STAT)
+        The driver's statistics.
+    """
+
+    out: np.ndarray
+    trace: np.ndarray
+    ev: np.ndarray
+    n_ev: np.ndarray
+    stats: np.ndarray
+
+
+class BearingGroup(NamedTuple):
+    """The arrays of one group of LANES bearings that the hooks use: the inputs, the right-hand side's work
+    arrays (slots, contact diagnostics, ball work), the event tracker's state (each (entry, ball)'s diagnostics
+    at the last accepted step and its open pass record) and the group's outputs."""
+
+    P: np.ndarray
+    CA: np.ndarray
+    SA: np.ndarray
+    SPD: np.ndarray
+    GE: np.ndarray
+    GV: np.ndarray
+    slot: np.ndarray
+    diag: np.ndarray
+    W: np.ndarray
+    prev: np.ndarray
+    open_rec: np.ndarray
+    out: np.ndarray
+    trace: np.ndarray
+    ev: np.ndarray
+    n_ev: np.ndarray
 
 
 @nb.njit(inline="always")
@@ -176,60 +203,6 @@ def update_slots(Y, CA, SA, GE, slot, search, h):
                                      & (c * e0c + s * e0s > 0.0))
 
 
-@nb.njit(**JIT)
-def _stage(Y, K, tab, s, h, out):
-    """out = Y + h sum_k tab[s, k] K[k]: the input of stage s + 2 (or the new solution).
-
-    One pass over the terms, zeros included (measured faster than a pass per non-zero term),
-    but only as many as the row can use: RK4's rows end after K[3].
-    """
-    a0, a1, a2, a3, a4, a5 = tab[s, 0], tab[s, 1], tab[s, 2], tab[s, 3], tab[s, 4], tab[s, 5]
-    if a4 == 0.0 and a5 == 0.0:
-        for r in range(Y.shape[0]):
-            for l in range(LANES):
-                out[r, l] = Y[r, l] + h[l] * (a0 * K[0, r, l] + a1 * K[1, r, l] + a2 * K[2, r, l] + a3 * K[3, r, l])
-        return
-    for r in range(Y.shape[0]):
-        for l in range(LANES):
-            out[r, l] = Y[r, l] + h[l] * (a0 * K[0, r, l] + a1 * K[1, r, l] + a2 * K[2, r, l]
-                                          + a3 * K[3, r, l] + a4 * K[4, r, l] + a5 * K[5, r, l])
-
-
-@nb.njit(**JIT)
-def _accept(take, Yt, K, Y):
-    """Lanes with take > 0 move to the new solution and reuse its derivative (FSAL), all at once."""
-    for r in range(Y.shape[0]):
-        for l in range(LANES):
-            ok = take[l] > 0.0
-            Y[r, l] = Yt[r, l] if ok else Y[r, l]
-            K[0, r, l] = K[6, r, l] if ok else K[0, r, l]
-
-
-@nb.njit(**JIT)
-def _error_norm(K, w, h, inv_scale, err):
-    """RMS over states of the embedded error estimate, in units of the allowed error, per lane.
-
-    RK4's estimate, h (k4 - k5) / 6, weighs only K[3] and K[6]: summing just those is measured faster.
-    The last two rows, time (integrated exactly) and the speed phase (smooth, its error orders below any
-    allowed), are left out, so that the tolerance means what it meant before they existed.
-    """
-    ns = inv_scale.shape[0] - 2
-    for l in range(LANES):
-        err[l] = 0.0
-    two_terms = w[0] == 0.0 and w[1] == 0.0 and w[2] == 0.0 and w[4] == 0.0 and w[5] == 0.0
-    for r in range(ns):
-        for l in range(LANES):
-            if two_terms:
-                e = h[l] * inv_scale[r, l] * (w[3] * K[3, r, l] + w[6] * K[6, r, l])
-            else:
-                e = h[l] * inv_scale[r, l] * (w[0] * K[0, r, l] + w[1] * K[1, r, l] + w[2] * K[2, r, l]
-                                              + w[3] * K[3, r, l] + w[4] * K[4, r, l] + w[5] * K[5, r, l]
-                                              + w[6] * K[6, r, l])
-            err[l] += e * e
-    for l in range(LANES):
-        err[l] = math.sqrt(err[l] / ns)
-
-
 @nb.njit(inline="always")
 def _crossing(t_old, h, v0, v1):
     """Time in [t_old, t_old + h] where a linear interpolant of v0 -> v1 crosses zero."""
@@ -284,87 +257,27 @@ def _track_events(l, t_old, h, slot, diag, prev, open_rec, ev, n_ev):
             prev[e, j, r, l] = diag[k, r, l]
 
 
-@nb.njit(**JIT)
-def integrate_group(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
-                    dense_rows, out, trace, ev, n_ev, stats, tab, err_w, dd, n_inner, q_exp):
-    """Integrate one group of L bearings from their start times to t_end.
+# ------------------------------------------------------------------------------------------------------------------
+# The hooks (see the stubs in spallsim.gen.rk). Inlined: a call would copy every array argument's struct.
 
-    Parameters
-    ----------
-    P, CA, SA, SPD, GE, GV : ndarray
-        Parameters, ball-angle cosines/sines, speed profile and defects, see
-        :func:`spallsim.gen.equations.rhs`.
-    Y0 : ndarray, shape (n_states, L)
-        Initial states, lane l at time k0[l] grid_dt.
-    inv_scale : ndarray, shape (n_states, L)
-        Inverse of the absolute error allowed per state component and step [1/state units].
-    k0 : ndarray of int64, shape (L,)
-        Start of each lane as an index of the output grid, whose point k lies at k grid_dt [s]
-        (times are formed from integers so that a lane's result does not depend on its group).
-    k_first : int
-        Grid index of out[:, :, 0].
-    t_end : float
-        End time [s].
-    h_max : ndarray, shape (L,)
-        Largest step per lane [s].
-    h_min : float
-        A step below this [s] is a numerical blow-up.
-    grid_dt : float
-        Spacing of the output grid [s].
-    n_slot : int
-        Defect slots per lane (see :func:`update_slots`).
-    dense_rows : ndarray of int64
-        State rows sampled on the grid, a negative entry -1 - r meaning the time derivative of row
-        r. The first four must be z, z', x_in'', y_in'' (rows 2, nv + 2, -1 - nv, -2 - nv).
-    out : ndarray of float32, shape (L, 3, n_grid)
-        Channels y_r'', x_in'', y_in'' [m/s^2]; out[l, :, i] at grid index k_first + i.
-    trace : ndarray, shape (L, len(dense_rows) - 4, n_grid)
-        The remaining dense rows (an empty second axis for none).
-    ev, n_ev : ndarray
-        Pass records (L, max_events, N_EV), NaN where an event did not occur, and their count.
-    stats : ndarray, shape (L, N_STAT)
-        Accepted and rejected steps; failure flag and time of a numerical blow-up.
-    tab, err_w, dd, n_inner, q_exp
-        The embedded pair, one of METHODS.
-    """
-    ns = Y0.shape[0]
-    L = LANES
-    nv = (ns - N_EXTRA) // 2
-    nball = nv - 3
-    n_grid = out.shape[2]
-    Y = Y0.copy()
-    Yt = np.empty_like(Y)
-    K = np.zeros((7, ns, L))  # zeros: a stage multiplies later K by 0, and 0 * NaN garbage is NaN
-    slot = np.zeros((n_slot, 3, L), dtype=np.int64)
-    diag = np.empty((n_slot, N_DIAG, L))
-    W = np.empty((N_W, nball, L))
-    n_entry = GE.shape[0]
-    prev = np.full((n_entry, nball, N_DIAG, L), OUTSIDE)
-    for e in range(n_entry):
-        for j in range(nball):
-            for l in range(L):
-                prev[e, j, X_EN, l] = -1.0
-    open_rec = np.full((n_entry, nball, L), -1, dtype=np.int64)
-    t = np.empty(L)
-    h = np.empty(L)
-    gi = np.empty(L, dtype=np.int64)
-    for l in range(L):
-        t[l] = k0[l] * grid_dt
-        h[l] = min(1e-6, h_max[l])
-        gi[l] = k0[l]
-    hs = np.empty(L)
-    err = np.empty(L)
-    active = np.ones(L, dtype=np.bool_)
-    rejected = np.zeros(L, dtype=np.bool_)
-    take = np.zeros(L)
-    log_err_old = np.full(L, LOG_1E_4)
-    rc = np.empty((dense_rows.shape[0], 5))
-    val = np.empty(dense_rows.shape[0])
+@nb.njit(inline="always")
+def _rhs(g, t, Y, dY):
+    """The right-hand side; the time is a state row (tau), so ``t`` is not needed."""
+    rhs(Y, g.P, g.CA, g.SA, g.SPD, g.GE, g.GV, g.slot, dY, g.diag, g.W)
 
-    update_slots(Y, CA, SA, GE, slot, True, h)
-    rhs(Y, P, CA, SA, SPD, GE, GV, slot, K[0], diag, W)
-    for l in range(L):
-        for k in range(n_slot):
+
+@nb.njit(inline="always")
+def _before_step(g, Y, h, first):
+    """The slots of the coming step (found among all balls at the start)."""
+    update_slots(Y, g.CA, g.SA, g.GE, g.slot, first, h)
+
+
+@nb.njit(inline="always")
+def _start(g, Y):
+    """The tracker's state at the start, and a record for each pass already under way (its entry unknown)."""
+    diag, prev, open_rec, ev, n_ev, slot = g.diag, g.prev, g.open_rec, g.ev, g.n_ev, g.slot
+    for l in range(LANES):
+        for k in range(slot.shape[0]):
             if not slot[k, 2, l]:
                 continue
             e = slot[k, 1, l]
@@ -377,146 +290,98 @@ def integrate_group(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h
                 ev[l, n_ev[l], EV_ENTRY_INDEX] = e
                 n_ev[l] += 1
 
-    while True:
-        n_active = 0
-        for l in range(L):
-            if active[l] and t[l] >= t_end:
-                active[l] = False
-            hs[l] = min(h[l], t_end - t[l]) if active[l] else 0.0
-            n_active += active[l]
-        if n_active == 0:
-            break
-        update_slots(Y, CA, SA, GE, slot, False, hs)
-        for s in range(n_inner):
-            _stage(Y, K, tab, s, hs, Yt)
-            rhs(Yt, P, CA, SA, SPD, GE, GV, slot, K[s + 1], diag, W)
-        _stage(Y, K, tab, n_inner, hs, Yt)  # Yt is now the new solution; K[6] its derivative (FSAL)
-        rhs(Yt, P, CA, SA, SPD, GE, GV, slot, K[6], diag, W)
-        _error_norm(K, err_w, hs, inv_scale, err)
-        for l in range(L):
-            take[l] = 0.0
-            if not active[l]:
-                continue
-            e = err[l]
-            if e <= 1.0:
-                _dense_output(l, t[l], hs[l], k_first, grid_dt, n_grid, gi, Y, Yt, K, dd, P, dense_rows, rc, val,
-                              out, trace)
-                _track_events(l, t[l], hs[l], slot, diag, prev, open_rec, ev, n_ev)
-                t[l] += hs[l]
-                take[l] = 1.0
-                # PI control (Gustafsson; Hairer's DOPRI5 beta = 0.04): damps the step-size
-                # oscillation that a pure I-controller shows at the stability boundary
-                log_e = math.log(max(e, 1e-10))
-                fac = min(5.0, max(0.2, 0.9 * math.exp((0.03 - q_exp) * log_e + 0.04 * log_err_old[l])))
-                log_err_old[l] = max(log_e, LOG_1E_4)
-                if rejected[l]:
-                    fac = min(fac, 1.0)
-                rejected[l] = False
-                stats[l, ST_ACCEPTED] += 1
-            else:
-                fac = max(0.2, 0.9 * e**-q_exp) if math.isfinite(e) else 0.1
-                rejected[l] = True
-                stats[l, ST_REJECTED] += 1
-            h[l] = min(hs[l] * fac, h_max[l]) if hs[l] > 0.0 else h[l]
-            if h[l] < h_min:
-                stats[l, ST_FAILED] = 1.0
-                stats[l, ST_FAIL_T] = t[l]
-                active[l] = False
-        _accept(take, Yt, K, Y)
+
+@nb.njit(inline="always")
+def _output(g, l, i, val):
+    """Channels from the dense rows z, z', x_in'', y_in'' (then the traces' rows): the resonator's acceleration
+    y_r'' = -(k_r z + c_r z') / m_r, then x_in'', y_in''."""
+    P, out, trace = g.P, g.out, g.trace
+    out[l, 0, i] = -(P[K_R, l] * val[0] + P[C_R, l] * val[1]) * P[IM_R, l]
+    out[l, 1, i] = val[2]
+    out[l, 2, i] = val[3]
+    for k in range(trace.shape[1]):
+        trace[l, k, i] = val[4 + k]
 
 
-@nb.njit(inline="always", error_model="numpy")
-def _dense_output(l, t_old, h, k_first, grid_dt, n_grid, gi, Y, Yn, K, dd, P, dense_rows, rc, val, out, trace):
-    """Write grid samples in [t_old, t_old + h] of lane l from the pair's continuous extension.
+@nb.njit(inline="always")
+def _accepted(g, l, t_old, h):
+    """The pass records of lane l after its accepted step."""
+    _track_events(l, t_old, h, g.slot, g.diag, g.prev, g.open_rec, g.ev, g.n_ev)
 
-    gi[l] is the next grid index to write; its time is gi[l] grid_dt.
-    """
-    t_new = t_old + h
-    first = True
-    while gi[l] - k_first < n_grid:
-        tg = gi[l] * grid_dt
-        if tg > t_new + 1e-6 * grid_dt:  # rounding must not drop the grid's last point
-            break
-        if first:
-            for i in range(dense_rows.shape[0]):
-                r = dense_rows[i]
-                r = r if r >= 0 else -1 - r
-                y0 = Y[r, l]
-                dy = Yn[r, l] - y0
-                rc[i, 0] = y0
-                rc[i, 1] = dy
-                rc[i, 2] = h * K[0, r, l] - dy
-                rc[i, 3] = dy - h * K[6, r, l] - rc[i, 2]
-                rc[i, 4] = 0.0 if dd[0] == 0.0 else h * (  # dd = 0: cubic Hermite
-                    dd[0] * K[0, r, l] + dd[1] * K[1, r, l] + dd[2] * K[2, r, l] + dd[3] * K[3, r, l]
-                    + dd[4] * K[4, r, l] + dd[5] * K[5, r, l] + dd[6] * K[6, r, l])
-            first = False
-        th = (tg - t_old) / h
-        for i in range(dense_rows.shape[0]):
-            a = rc[i, 3] + (1.0 - th) * rc[i, 4]
-            b = rc[i, 2] + th * a
-            c = rc[i, 1] + (1.0 - th) * b
-            if dense_rows[i] >= 0:
-                val[i] = rc[i, 0] + th * c
-            else:
-                dc = -b + (1.0 - th) * (a - th * rc[i, 4])  # d/dtheta of c
-                val[i] = (c + th * dc) / h
-        # channels: resonator acceleration y_r'' = -(k_r z + c_r z') / m_r, then x_in'', y_in''
-        out[l, 0, gi[l] - k_first] = -(P[K_R, l] * val[0] + P[C_R, l] * val[1]) * P[IM_R, l]
-        out[l, 1, gi[l] - k_first] = val[2]
-        out[l, 2, gi[l] - k_first] = val[3]
-        for i in range(trace.shape[1]):
-            trace[l, i, gi[l] - k_first] = val[4 + i]
-        gi[l] += 1
+
+#: The driver compiled for the bearing's hooks: ``integrate_group(group, lanes, settings, pair, stats)`` integrates
+#: one :class:`BearingGroup` (see :func:`spallsim.gen.rk.make_driver`).
+integrate_group = rk.make_driver(_rhs, _output, name="bearing", before_step=_before_step, start=_start,
+                                 accepted=_accepted)
 
 
 @nb.njit(parallel=True, cache=True, nogil=True)
-def integrate_batch(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
-                    dense_rows, out, trace, ev, n_ev, stats, n_threads, tab, err_w, dd, n_inner, q_exp):
-    """Run :func:`integrate_group` over consecutive groups of LANES bearings on all cores.
+def integrate_batch(inputs, lanes, settings, pair, outputs, n_threads):
+    """Run :data:`integrate_group` over consecutive groups of LANES bearings on all cores.
 
-    Arrays are as in :func:`integrate_group` with the lane axis covering the whole batch (a
-    multiple of LANES); each bearing's result does not depend on its group or on the core count.
-    ``n_threads`` is ``numba.get_num_threads()`` (passed in: read here it would stop caching).
+    Parameters
+    ----------
+    inputs : BearingInputs
+        Over the whole batch (lanes a multiple of LANES).
+    lanes : spallsim.gen.rk.Lanes
+        Start states, start grid indices, step caps [s] and inverse error scales, over the whole batch.
+    settings : spallsim.gen.rk.Settings
+        The solver's settings; ``dense_rows`` must begin with z, z', x_in'', y_in'' (rows 2, nv + 2, -1 - nv,
+        -2 - nv), the rows after them fill ``outputs.trace``.
+    pair : spallsim.gen.rk.Pair
+        The embedded pair, one of ``rk.METHODS``.
+    outputs : BearingOutputs
+        Filled in.
+    n_threads : int
+        ``numba.get_num_threads()`` (passed in: read here it would stop caching).
+
+    Notes
+    -----
+    Each bearing's result does not depend on its group or on the core count.
     """
-    n_groups = Y0.shape[1] // LANES
+    n_groups = lanes.y0.shape[1] // LANES
     n_threads = min(n_threads, n_groups)
     # Thread t takes groups t, t + n_threads, ...: callers sort cases by cost, and contiguous
     # blocks of groups (prange's static split) would give one core all the expensive ones.
     for t in nb.prange(n_threads):
         for g in range(t, n_groups, n_threads):
-            _integrate_group_slice(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt,
-                                   n_slot, dense_rows, out, trace, ev, n_ev, stats, g * LANES,
-                                   tab, err_w, dd, n_inner, q_exp)
+            _integrate_group_slice(inputs, lanes, settings, pair, outputs, g * LANES)
 
 
 @nb.njit(cache=True, nogil=True)
-def integrate_serial(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
-                     dense_rows, out, trace, ev, n_ev, stats, tab, err_w, dd, n_inner, q_exp):
+def integrate_serial(inputs, lanes, settings, pair, outputs):
     """:func:`integrate_batch` in the calling thread only: no parallel region to start, for callers
     that are themselves one of several worker threads (corpus generation)."""
-    for g in range(Y0.shape[1] // LANES):
-        _integrate_group_slice(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt,
-                               n_slot, dense_rows, out, trace, ev, n_ev, stats, g * LANES,
-                               tab, err_w, dd, n_inner, q_exp)
+    for g in range(lanes.y0.shape[1] // LANES):
+        _integrate_group_slice(inputs, lanes, settings, pair, outputs, g * LANES)
 
 
 @nb.njit(cache=True, nogil=True)
-def _integrate_group_slice(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_max, h_min, grid_dt, n_slot,
-                           dense_rows, out, trace, ev, n_ev, stats, a, tab, err_w, dd, n_inner, q_exp):
-    """:func:`integrate_group` on lanes a .. a + LANES of the batch arrays."""
+def _integrate_group_slice(inputs, lanes, settings, pair, outputs, a):
+    """:data:`integrate_group` on lanes a .. a + LANES of the batch arrays."""
     b = a + LANES
+    c = np.ascontiguousarray
+    nball = inputs.CA.shape[0]
+    n_slot = inputs.n_slot
+    n_entry = inputs.GE.shape[0]
+    ev = outputs.ev
+    prev = np.full((n_entry, nball, N_DIAG, LANES), OUTSIDE)
+    for e in range(n_entry):
+        for j in range(nball):
+            for l in range(LANES):
+                prev[e, j, X_EN, l] = -1.0
     # per-step counters live in the group's own arrays: written in place, neighbouring groups'
     # counters would share cache lines and the cores would fight over them every step
     g_ev = np.full((LANES, ev.shape[1], ev.shape[2]), np.nan)
     g_n_ev = np.zeros(LANES, dtype=np.int64)
-    g_stats = np.zeros((LANES, stats.shape[1]))
-    integrate_group(np.ascontiguousarray(P[:, a:b]), np.ascontiguousarray(CA[:, a:b]),
-                    np.ascontiguousarray(SA[:, a:b]), np.ascontiguousarray(SPD[:, a:b]),
-                    np.ascontiguousarray(GE[:, :, a:b]), np.ascontiguousarray(GV[:, :, :, a:b]),
-                    np.ascontiguousarray(Y0[:, a:b]), np.ascontiguousarray(inv_scale[:, a:b]),
-                    k0[a:b], k_first, t_end, h_max[a:b], h_min, grid_dt, n_slot, dense_rows,
-                    out[a:b], trace[a:b], g_ev, g_n_ev, g_stats, tab, err_w, dd, n_inner, q_exp)
+    g_stats = np.zeros((LANES, outputs.stats.shape[1]))
+    group = BearingGroup(c(inputs.P[:, a:b]), c(inputs.CA[:, a:b]), c(inputs.SA[:, a:b]), c(inputs.SPD[:, a:b]),
+                         c(inputs.GE[:, :, a:b]), c(inputs.GV[:, :, :, a:b]),
+                         np.zeros((n_slot, 3, LANES), dtype=np.int64), np.empty((n_slot, N_DIAG, LANES)),
+                         np.empty((N_W, nball, LANES)), prev, np.full((n_entry, nball, LANES), -1, dtype=np.int64),
+                         outputs.out[a:b], outputs.trace[a:b], g_ev, g_n_ev)
+    integrate_group(group, rk.Lanes(c(lanes.y0[:, a:b]), lanes.k0[a:b], lanes.h_max[a:b],
+                                    c(lanes.inv_scale[:, a:b])), settings, pair, g_stats)
     ev[a:b] = g_ev
-    n_ev[a:b] = g_n_ev
-    stats[a:b] = g_stats
+    outputs.n_ev[a:b] = g_n_ev
+    outputs.stats[a:b] = g_stats

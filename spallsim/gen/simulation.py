@@ -2,11 +2,12 @@
 
 The public entry points are :func:`simulate` (one bearing) and :func:`simulate_batch` (many, in one
 vectorised call); each case of a batch gives exactly what :func:`simulate` gives for it. This module is the API
-(:class:`Case`, :class:`SimulationResult`), the driver (grouping, step control scales, memory and plausibility
-checks, the events) and calls on the stages in their own modules: :mod:`~spallsim.gen.packing` (the kernel's input
-arrays), :mod:`~spallsim.gen.statics` (the static start and the settling), :mod:`~spallsim.gen.integrate` (the
-kernels), :mod:`~spallsim.gen.antialias` (the anti-alias filter and decimation) and :mod:`~spallsim.gen.traces`
-(contact forces on the internal grid).
+(:class:`Case`, :class:`SimulationResult`), the driver (grouping, memory and plausibility checks, the events) and
+calls on the stages in their own modules: :mod:`~spallsim.gen.problem` (one kernel call's problem: the packed inputs
+of :mod:`~spallsim.gen.packing`, the static start and settling of :mod:`~spallsim.gen.statics`, step control scales
+and the output grid), :mod:`~spallsim.gen.integrate` (the bearing's hooks of the Runge-Kutta driver
+:mod:`~spallsim.gen.rk`), :mod:`~spallsim.gen.antialias` (the anti-alias filter and decimation) and
+:mod:`~spallsim.gen.traces` (contact forces on the internal grid).
 """
 
 from __future__ import annotations
@@ -17,15 +18,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import numba as nb
 import numpy as np
 import pandas as pd
 
-from spallsim import _libm
 from spallsim._validate import check_choice, check_memory, check_range
 from spallsim.gen import defects
 from spallsim.gen import equations as eq
-from spallsim.gen.antialias import _decimate, _Decimated
+from spallsim.gen.antialias import _Decimated
 from spallsim.gen.bearing import BALL_DEVIATION_MAX_UM, Bearing
 from spallsim.gen.integrate import (
     EV_BALL,
@@ -36,18 +35,7 @@ from spallsim.gen.integrate import (
     EV_EXIT_IMPACT,
     EV_LIFTOFF,
     LANES,
-    METHODS,
-    N_EV,
-    N_STAT,
-    SLOT_MARGIN_RAD,
-    ST_ACCEPTED,
-    ST_FAIL_T,
-    ST_FAILED,
-    ST_REJECTED,
-    integrate_batch,
-    integrate_serial,
 )
-from spallsim.gen.packing import _KernelInputs
 from spallsim.gen.parameters import (
     PRESETS,
     SPEED_TABLE_DT_S,
@@ -59,20 +47,15 @@ from spallsim.gen.parameters import (
     OuterRaceDefect,
     SpeedProfile,
 )
-from spallsim.gen.statics import MAX_PRE_ROLL_S, _pre_roll_s, _start_state
+from spallsim.gen.problem import DEFAULT_TOL, H_MAX_S, H_MIN_S, INTERNAL_RATE_HZ, BearingProblem
+from spallsim.gen.rk import METHODS, ST_ACCEPTED, ST_FAIL_T, ST_FAILED, ST_REJECTED
+from spallsim.gen.statics import MAX_PRE_ROLL_S
 from spallsim.gen.traces import _traces
 
-#: Default local error tolerance per method, relative to each state's physical scale (see
-#: ``_error_scale``): relative L2 error of the 48 kHz acceleration 2.4e-4 (dp5) and 4.5e-4 (rk4) on the
-#: standard case (tests/test_convergence.py, benchmarks/README.md).
-DEFAULT_TOL = {"dp5": 1e-6, "rk4": 2e-5}
 #: "auto": RK4(3) for defective bearings, whose signal is its impacts: there it reaches DOPRI5's
 #: accuracy with 2/3 of the evaluations per step and 1.5x the speed; DOPRI5 for healthy ones, whose
 #: small varying-compliance signal RK4's larger error would swamp (benchmarks/README.md).
 DEFAULT_METHOD = "auto"
-H_MIN_S = 1e-11  # a step below this means the integration has blown up
-H_MAX_S = 20e-6  # stability caps the step near 8 us anyway; this bounds the dense-output span
-INTERNAL_RATE_HZ = 200e3  # dense-output grid, anti-aliased and decimated to fs_hz
 #: Valid ``tol``: below 1e-12 a step's allowed error nears the rounding of the float64 states and the steps
 #: shrink towards H_MIN_S, where a run counts as blown up; from about 1 up the error control is off (a step may
 #: err by the state's own scale) and every step is ``max_step_s``, as the fixed-step convergence tests use it.
@@ -295,14 +278,14 @@ def simulate_batch(cases: Sequence[Case], duration_s: float, fs_hz: float, *, tr
     traces : bool
         Also return ball positions and contact forces on the internal grid.
     tol : float, optional
-        Local error tolerance relative to each state's physical scale (see ``_error_scale``);
-        by default DEFAULT_TOL of the method.
+        Local error tolerance relative to each state's physical scale (see
+        :func:`spallsim.gen.problem.error_scale`); by default DEFAULT_TOL of the method.
     max_step_s : float
         Largest internal step [s]. With a huge ``tol`` every step has this length: a fixed-step
         run, as the convergence tests use.
     method : {"auto", "dp5", "rk4"}
         Embedded pair: Dormand-Prince 5(4), classical RK4 with its 3rd-order FSAL companion (see
-        ``spallsim.gen.integrate.METHODS``), or "auto": rk4 with a defect, dp5 without.
+        ``spallsim.gen.rk.METHODS``), or "auto": rk4 with a defect, dp5 without.
 
     Returns
     -------
@@ -485,80 +468,12 @@ def _preset_ratios(case: Case) -> list[tuple]:
     return [(name, v, ref, v / ref) for name, v, ref in pairs if v > 0 and ref > 0]
 
 
-#: Error scales relative to the static Hertz deflection delta_ref, per kind of state row:
-#: positions, ball velocities, inner-race velocities [1/s], resonator z and z' [relative].
-ERROR_WEIGHTS = {"pos": 1.0, "ball_vel_hz": 30e3, "ring_vel_hz": 3e3, "z": 1e-2}
-
-
-def _error_scale(P, nb_):
-    """Physical scale of each state row per lane, all set by the static Hertz deflection.
-
-    delta_ref = (Q / K)^(2/3) for the most loaded ball (Q ~ 5 W / N_b, K the series constant);
-    velocities scale with a characteristic frequency (ERROR_WEIGHTS), the resonator's relative
-    motion z with delta_ref (omega_in / omega_r)^2 ~ 1e-2 delta_ref.
-    """
-    w = ERROR_WEIGHTS
-    nv = 3 + nb_
-    k_series = _libm.power(_libm.power(P[eq.K_IN], -2 / 3) + _libm.power(P[eq.K_OUT], -2 / 3), -1.5)
-    delta = _libm.power(5.0 * np.maximum(_libm.hypot(P[eq.LOAD_X], P[eq.LOAD_Y]), 10.0) / nb_ / k_series, 2 / 3)
-    wr = np.sqrt(P[eq.K_R] * P[eq.IM_R])
-    scale = np.ones((eq.n_states(nb_), P.shape[1]))
-    scale[:nv] = w["pos"] * delta
-    scale[nv:nv + 3] = delta * 2 * math.pi * w["ring_vel_hz"]
-    scale[nv + 3:2 * nv] = delta * 2 * math.pi * w["ball_vel_hz"]
-    scale[2] = w["z"] * delta
-    scale[nv + 2] = w["z"] * delta * wr
-    scale[2 * nv + 3] = 1.0 / np.maximum(P[eq.OMEGA], 1e-9)  # Phi: as the cage phasor, in radians of cage angle
-    return scale
-
-
 def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s, method):
     """Simulate cases with one ball count in one kernel call; see :func:`simulate_batch`."""
-    n, nb_ = len(cases), cases[0].bearing.n_balls
-    n_out = int(round(duration_s * fs_hz))
-    if n_out < 1:
-        raise ValueError(f"duration_s={duration_s!r} gives no sample at fs_hz={fs_hz!r}; need >= 1/fs_hz")
-    # Every per-case choice (start, step cap) is made per lane, so a case's result does not depend
-    # on what else is in the batch; grid times are integers times grid_dt for the same reason.
-    m = max(2, math.ceil(INTERNAL_RATE_HZ / fs_hz))
-    grid_dt = 1.0 / (m * fs_hz)
-    n_lead = max(64, math.ceil(1e-3 * fs_hz))  # output samples around the window for the AA filter
-    t_end = (n_out + n_lead) / fs_hz
-    ki = _KernelInputs.of(cases, t_end)
-    P = ki.P
-    n_pre = np.ceil(_pre_roll_s(P, n_lead / fs_hz) * fs_hz).astype(np.int64)
-    k0 = -n_pre * m
-    k_first = int(k0.min())
-    n_grid = (n_out + n_lead) * m + 1 - k_first
-    Y0 = _start_state(ki, k0, grid_dt)
-    inv_scale = np.ascontiguousarray(1.0 / (tol * _error_scale(P, nb_)))
-    nv = 3 + nb_
-    positions = list(range(nv)) + list(range(2 * nv, 2 * nv + eq.N_EXTRA))
-    rows = [2, nv + 2, -1 - nv, -2 - nv] + (positions if traces else [])
-    span_s = t_end - k_first * grid_dt
-    rel_speed, _ = ki.fastest()
-    # passes per second of a lane: each race entry meets every ball once per relative turn, each ball
-    # entry (one per race) its race once per spin
-    kind = ki.GE[:, eq.GE_KIND]
-    race = (kind == eq.KIND_OUTER) | (kind == eq.KIND_INNER)
-    per_turn = np.where(race, nb_, np.where(kind >= eq.KIND_BALL_OUT, 1, 0))
-    passes = (per_turn * ki.GE[:, eq.GE_REL]).sum(axis=0) / (2 * math.pi)
-    max_ev = int(span_s * passes.max() * 1.5) + 4 * nb_ * max(1, ki.GE.shape[0]) + 4
-    N = P.shape[1]
-    out = np.zeros((N, 3, n_grid), dtype=np.float32)
-    trace = np.zeros((N, len(rows) - 4, n_grid if traces else 0))
-    ev = np.full((N, max_ev, N_EV), np.nan)
-    n_ev = np.zeros(N, dtype=np.int64)
-    stats = np.zeros((N, N_STAT))
-    # a ball must not cross a race defect's slot margin within one step
-    h_max = np.minimum(max_step_s, 0.5 * SLOT_MARGIN_RAD / np.maximum(rel_speed, 1e-9))
-    arrays = (*ki.kernel(), Y0, inv_scale, k0, k_first, t_end, h_max, H_MIN_S, grid_dt, ki.n_slot,
-              np.array(rows, dtype=np.int64), out, trace, ev, n_ev, stats)
-    threads = nb.get_num_threads()
-    if threads == 1:
-        integrate_serial(*arrays, *METHODS[method])
-    else:
-        integrate_batch(*arrays, threads, *METHODS[method])
+    problem = BearingProblem(cases, duration_s, fs_hz, method=method, tol=tol, max_step_s=max_step_s, traces=traces,
+                             h_min=H_MIN_S)
+    run = problem.integrate()
+    n, out, stats = len(cases), run.out, run.stats
     for i in range(n):
         if stats[i, ST_FAILED]:
             raise FloatingPointError(
@@ -566,22 +481,21 @@ def _run_same_size(cases, duration_s, fs_hz, traces, tol, max_step_s, method):
                 f"cause: {_likely_cause(cases[i], tol, max_step_s, method)}")
     _check_plausible(cases, out, tol, max_step_s, method)
     # the filter sees the same span [-n_lead, n_out + n_lead) output samples for every case
-    lead = -n_lead * m - k_first
-    span = slice(lead, lead + (n_out + 2 * n_lead) * m)
+    span = problem.filter_span()
     # a group of cases at a time: float64 filtering without a batch-sized copy, FFTs on all cores
-    acc = np.concatenate([_decimate(out[a:min(a + LANES, n), 0, span], m)[:, n_lead:n_lead + n_out]
-                          for a in range(0, n, LANES)])
-    t = np.arange(n_out) / fs_hz
+    acc = np.concatenate([problem.decimate(out[a:min(a + LANES, n), 0]) for a in range(0, n, LANES)])
+    t = np.arange(problem.n_out) / fs_hz
+    k0, ki, grid_dt = problem.k0, problem.inputs, problem.grid_dt
     results = []
     for i, case in enumerate(cases):
         st = {"accepted_steps": int(stats[i, ST_ACCEPTED]), "rejected_steps": int(stats[i, ST_REJECTED]),
-              "mean_step_s": (t_end - k0[i] * grid_dt) / max(stats[i, ST_ACCEPTED], 1)}
-        start = k0[i] - k_first
-        tr = _traces(trace[i, :, start:], ki.lanes(np.full(LANES, i)), k0[i], grid_dt) if traces else None
+              "mean_step_s": (problem.t_end - k0[i] * grid_dt) / max(stats[i, ST_ACCEPTED], 1)}
+        start = k0[i] - problem.k_first
+        tr = _traces(run.trace[i, :, start:], ki.lanes(np.full(LANES, i)), k0[i], grid_dt) if traces else None
         results.append(SimulationResult(
-            t=t, acceleration=acc[i], events=_events_frame(ev[i, :n_ev[i]], duration_s, ki.GE[:, :, i]),
+            t=t, acceleration=acc[i], events=_events_frame(run.ev[i, :run.n_ev[i]], duration_s, ki.GE[:, :, i]),
             fs_hz=fs_hz, case=case, traces=tr, stats=st,
-            _inner=_Decimated(out[i, 1:, span].copy(), m, n_lead, n_out)))
+            _inner=_Decimated(out[i, 1:, span].copy(), problem.m, problem.n_lead, problem.n_out)))
     return results
 
 
