@@ -558,7 +558,7 @@ def profiled_group(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_
                 rejected[ln] = True
                 stats[ln, ST_REJECTED] += 1
             h[ln] = min(hs[ln] * fac, h_max[ln]) if hs[ln] > 0.0 else h[ln]
-            if h[ln] < h_min:
+            if h[ln] < h_min and t[ln] < t_end:
                 stats[ln, ST_FAILED] = 1.0
                 stats[ln, ST_FAIL_T] = t[ln]
                 active[ln] = False

@@ -403,7 +403,7 @@ def _drive(problem, lanes, settings, pair, stats):
                 rejected[l] = True
                 stats[l, ST_REJECTED] += 1
             h[l] = min(hs[l] * fac, h_max[l]) if hs[l] > 0.0 else h[l]
-            if h[l] < h_min:
+            if h[l] < h_min and t[l] < t_end:  # not a lane done with a short last step
                 stats[l, ST_FAILED] = 1.0
                 stats[l, ST_FAIL_T] = t[l]
                 active[l] = False
