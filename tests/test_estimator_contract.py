@@ -33,6 +33,7 @@ from spallsim.models.envelope import (  # noqa: E402
     EnvelopeLineRule,
     EnvelopeRegressor,
 )
+from spallsim.models.event_detector import EventDetector  # noqa: E402
 from spallsim.models.timing_rule import TimingRuleEstimator  # noqa: E402
 
 FS = 48000.0
@@ -64,6 +65,7 @@ ESTIMATORS = {
         n_levels=3, regressor=RandomForestRegressor(n_estimators=10, min_samples_leaf=2, random_state=0)), "length"),
     "TimingRuleEstimator": (lambda: TimingRuleEstimator(), "length"),
     "TimingRuleEstimator-engine": (lambda: TimingRuleEstimator(correction="engine", impact_snr=2.0), "length"),
+    "EventDetector": (lambda: EventDetector(n_estimators=20, n_subsets=1), "events"),
     "CNNClassifier": (lambda: _cnn("CNNClassifier"), "fault"),
     "CNNRegressor": (lambda: _cnn("CNNRegressor"), "length"),
 }
@@ -98,6 +100,18 @@ def _window(kind: str, seed: int, duration_s: float = 0.25) -> np.ndarray:
     return x.astype(np.float32)
 
 
+def _window_events(kind: str, seed: int, duration_s: float = 0.25) -> list[dict]:
+    """The bursts of :func:`_window` as events (its draws replayed): each burst's onset is both its entry and its
+    exit impact (no impact delay, as below the floor)."""
+    rng = np.random.default_rng(seed)
+    rng.normal(0.0, 1.0, round(duration_s * FS))
+    if kind != "outer_race":
+        return []
+    rate = B6205.fault_frequencies(RPM).bpfo_hz
+    onsets = [t0 + rng.normal(0.0, 0.005 / rate) for t0 in np.arange(rng.uniform(0, 1 / rate), duration_s, 1 / rate)]
+    return [{"t_entry": t, "t_exit_impact": t} for t in onsets]
+
+
 def corpus_rows(n: int = 12, seed: int = 0) -> pd.DataFrame:
     """``n`` rows of the 6205 in the shard schema, healthy and outer race alternating, with their labels."""
     faults = ["healthy" if i % 2 == 0 else "outer_race" for i in range(n)]
@@ -110,6 +124,11 @@ def corpus_rows(n: int = 12, seed: int = 0) -> pd.DataFrame:
 
 
 def _target(X: pd.DataFrame, target):
+    if target == "events":  # an object array of lists of records, as a corpus's events column
+        events = np.empty(len(X), dtype=object)
+        for k, (f, i) in enumerate(zip(X["fault"], X["sample_id"], strict=True)):
+            events[k] = _window_events(f, int(i))
+        return events
     return None if target is None else X["fault"].to_numpy() if target == "fault" else X["defect_length_mm"]
 
 
@@ -126,7 +145,18 @@ def _outputs(est, X) -> dict:
         if m == "detect" or not hasattr(est, m):
             continue
         value = getattr(est, m)(X)
+        if isinstance(value, pd.DataFrame) and any(pd.api.types.is_object_dtype(d) for d in value.dtypes):
+            value = _padded(value)
         out[m] = value.to_numpy(float) if isinstance(value, pd.DataFrame) else np.asarray(value)
+    return out
+
+
+def _padded(frame: pd.DataFrame, width: int = 64) -> np.ndarray:
+    """A table of lists (EventDetector's event times) as rows of fixed width, NaN-padded, one block per column."""
+    out = np.full((len(frame), width * frame.shape[1]), np.nan)
+    for j, column in enumerate(frame.columns):
+        for i, values in enumerate(frame[column]):
+            out[i, j * width:j * width + len(values)] = values
     return out
 
 

@@ -6,7 +6,8 @@ signal, its rate, the speed, the load, the bearing), never the labels, the clean
 
 The baselines (:data:`BASELINES`): ``envelope`` (:class:`~spallsim.models.envelope.EnvelopeClassifier` /
 ``EnvelopeRegressor``), ``cnn`` (:class:`~spallsim.models.cnn.CNNClassifier` / ``CNNRegressor``), ``timing``
-(the timing rule, :class:`~spallsim.models.TimingRuleEstimator`, for lengths and event times), for fault types the
+(the timing rule, :class:`~spallsim.models.TimingRuleEstimator`, for lengths and event times), for event times the
+learnt per-pass ``passes`` detector (:class:`~spallsim.models.EventDetector`), for fault types the
 training-free ``lines`` rule (:class:`~spallsim.models.envelope.EnvelopeLineRule`: the highest fault line over its
 background) and, on real data, the training-free ``bpfo`` line ratio (:func:`~spallsim.models.envelope.bpfo_score`),
 each with its defaults and seed 0. A baseline whose module does not import is reported as missing, never a crash.
@@ -148,6 +149,10 @@ def make_baseline(name: str, task: str | Task) -> Any:
 
         TimingRuleEstimator.detect  # noqa: B018  (an AttributeError here, not mid-run, if the API changed)
         return TimingEventDetector()
+    if name == "passes":
+        from spallsim.models.event_detector import EventDetector
+
+        return EventDetector(random_state=0)
     if name == "lines":
         from spallsim.models.envelope import EnvelopeLineRule
 
