@@ -172,6 +172,15 @@ def test_bad_inputs_are_refused_in_one_line():
     assert pass_template(np.zeros(100), FS, BPFO) is None  # shorter than three passes
 
 
+def test_rows_at_another_rate_are_refused(synthetic_fit):
+    X, y = _rows([(1, 10.0, True), (2, 10.0, False)])
+    with pytest.raises(ValueError, match=r"row 1: fs_hz=24000 is not the rate EventDetector was trained on; valid "
+                                         r"value is 48000"):
+        synthetic_fit.predict(X.assign(fs_hz=[FS, FS / 2]))
+    with pytest.raises(ValueError, match="2 sampling rates"):
+        EventDetector().fit(X.assign(fs_hz=[FS, FS / 2]), y)
+
+
 def test_truth_times_reads_records_and_mappings():
     records = [{"t_entry": -0.001, "t_exit_impact": 0.0005}, {"t_entry": 0.01, "t_exit_impact": None},
                {"t_entry": 0.3, "t_exit_impact": 0.3003}]

@@ -387,6 +387,10 @@ class EventDetector(BaseEstimator):
         y = list(y)
         if len(y) != len(X):
             raise ValueError(f"y holds {len(y)} windows' events and X {len(X)} rows; give one entry per row")
+        rates = sorted({float(f) for f in X["fs_hz"]})
+        if len(rates) != 1:
+            raise ValueError(f"X holds windows at {len(rates)} sampling rates ({', '.join(f'{f:g}' for f in rates)} "
+                             "Hz); EventDetector learns one rate's pass waveform: fit one per rate")
         rng = np.random.default_rng(self.random_state)
         feats, faulty, corr, t_i = [], [], [], []
         for r, events in zip(X.itertuples(index=False), y, strict=True):
@@ -421,11 +425,17 @@ class EventDetector(BaseEstimator):
         self.t_i_model_ = ExtraTreesRegressor(**trees).fit(F[ok], np.log(1e3 * np.maximum(t_i_a[ok], 0.0)
                                                                           + _T_I_FLOOR_MS))
         self.n_training_averages_ = int(F.shape[0])
+        self.fs_hz_ = rates[0]
         return self
 
     def _check(self, X: pd.DataFrame) -> None:
         check_is_fitted(self, "classifier_")
         check_rows(X, REQUIRED_COLUMNS, "EventDetector")
+        bad = ~np.isclose(X["fs_hz"].to_numpy(float), self.fs_hz_, rtol=1e-6)
+        if bad.any():
+            raise ValueError(f"row {int(np.argmax(bad))}: fs_hz={float(X['fs_hz'].to_numpy(float)[bad][0]):g} is not "
+                             f"the rate EventDetector was trained on; valid value is {self.fs_hz_:g} (resample the "
+                             "window first)")
 
     def transform(self, X: pd.DataFrame) -> pd.DataFrame:
         """Per row: ``p_defect`` [-], ``t_i_s`` and ``entry_offset_s`` (entry within the pass window) [s],
