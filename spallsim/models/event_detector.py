@@ -16,11 +16,11 @@ replaces the thresholds and the hand-set onset rules by what the training corpus
    the period crosses the onset threshold first).
 3. **Learnt timing**: from the average's low-frequency waveform and high-frequency envelope on a grid around
    that onset, the landmarks of its low-frequency response (strongest swing, zero crossings), the window's speed,
-   burst SNR and coherence, three extra-trees models fitted on the training
-   corpus give the probability that the window holds a defect's passes, the entry time's correction, and the
-   entry-to-exit-impact time T_i (a constant of the window: the defect, speed and load are the same for every
-   pass; ground truth varies by microseconds between passes). Fit augments each window by averages of random
-   halves of its passes (noisier averages of the same pass).
+   burst SNR and coherence, three extra-trees models fitted on the training corpus give the probability that the
+   window holds a defect's passes, the entry time's correction, and the entry-to-exit-impact time T_i (a
+   constant of the window: the defect, speed and load are the same for every pass; in the engine's ground truth
+   it varies by a few microseconds between passes). Fit augments each window by averages of random halves of its
+   passes (noisier averages of the same pass).
 4. **Every pass**: each aligned pass's origin plus the window's entry offset and T_i; nothing where the defect
    probability is below ``threshold`` (a healthy window).
 
