@@ -332,30 +332,31 @@ def _drive(problem, lanes, settings, pair, stats):
         Per lane: accepted and rejected steps, the failure flag and the time [s] of a numerical blow-up (a step
         below ``settings.h_min``).
     """
+    L = LANES
+    Y = lanes.y0.copy()
+    K = np.zeros((7, Y.shape[0], L))  # zeros: a stage multiplies later K by 0, and 0 * NaN garbage is NaN
+    work = (Y, np.empty_like(Y), K, np.empty(L), np.empty(L), np.empty(L, dtype=np.int64), np.empty(L), np.empty(L),
+            np.empty(L), np.ones(L, dtype=np.bool_), np.zeros(L, dtype=np.bool_), np.zeros(L), np.full(L, LOG_1E_4),
+            np.empty((settings.dense_rows.shape[0], 5)), np.empty(settings.dense_rows.shape[0]))
+    _steps(problem, lanes, settings, pair, stats, work)
+
+
+def _steps(problem, lanes, settings, pair, stats, work):
+    """The body of :func:`_drive` on its work arrays, compiled without reference counting (``_nrt=False``).
+
+    Reading an array out of a tuple (the problem's, in a hook) takes a reference and gives it back, two NRT
+    calls per array, which numba cannot prune across a call: with the bearing's nine arrays around each
+    right-hand side call, 7 % of the run. Nothing here allocates, so nothing needs counting.
+    """
     tab, err_w, dd, n_inner, q_exp, nodes = pair.tab, pair.err, pair.dense, pair.n_inner, pair.q_exp, pair.nodes
     t_end, h_min, n_err = settings.t_end, settings.h_min, settings.n_err
     h_max, inv_scale = lanes.h_max, lanes.inv_scale
-    ns = lanes.y0.shape[0]
+    Y, Yt, K, t, h, gi, hs, ts, err, active, rejected, take, log_err_old, rc, val = work
     L = LANES
-    Y = lanes.y0.copy()
-    Yt = np.empty_like(Y)
-    K = np.zeros((7, ns, L))  # zeros: a stage multiplies later K by 0, and 0 * NaN garbage is NaN
-    t = np.empty(L)
-    h = np.empty(L)
-    gi = np.empty(L, dtype=np.int64)
     for l in range(L):
         t[l] = lanes.k0[l] * settings.grid_dt
         h[l] = min(settings.h_first, h_max[l])
         gi[l] = lanes.k0[l]
-    hs = np.empty(L)
-    ts = np.empty(L)
-    err = np.empty(L)
-    active = np.ones(L, dtype=np.bool_)
-    rejected = np.zeros(L, dtype=np.bool_)
-    take = np.zeros(L)
-    log_err_old = np.full(L, LOG_1E_4)
-    rc = np.empty((settings.dense_rows.shape[0], 5))
-    val = np.empty(settings.dense_rows.shape[0])
 
     before_step(problem, Y, h, True)
     rhs(problem, t, Y, K[0])
@@ -462,5 +463,7 @@ def make_driver(rhs: Callable, output: Callable, *, name: str, before_step: Call
     tag = f"{name}_{_sources_hash(hooks)}"
     namespace = dict(globals())
     namespace.update(hooks)
+    jit = {**JIT, "cache": cache}
     namespace["_dense_output"] = nb.njit(inline="always")(_bind(_dense_output, namespace, f"_dense_output_{tag}"))
-    return nb.njit(**{**JIT, "cache": cache})(_bind(_drive, namespace, f"drive_{tag}"))
+    namespace["_steps"] = nb.njit(**jit, _nrt=False)(_bind(_steps, namespace, f"steps_{tag}"))
+    return nb.njit(**jit)(_bind(_drive, namespace, f"drive_{tag}"))
