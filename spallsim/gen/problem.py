@@ -276,6 +276,7 @@ class BearingProblem:
             Samples on the internal grid from the lane's start (:meth:`grid_times`), or with ``lane=None`` from
             grid index :attr:`k_first` (:meth:`integrate`'s channels).
         lane : int, optional
+            The lane whose start ``fine`` begins at; None for :attr:`k_first`.
 
         Returns
         -------

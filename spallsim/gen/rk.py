@@ -11,9 +11,11 @@ The problem comes as hooks, as numbalsoda takes a right-hand side: :func:`make_d
 right-hand side ``rhs``, an output hook ``output`` that turns the interpolated rows into the problem's output
 samples, and optional hooks around the steps (``before_step``, ``start``, ``accepted``), all numba-jitted
 functions that take the problem's arrays as their first argument (one tuple or NamedTuple: the driver passes it
-on untouched). The stubs below of the same names document each hook's contract. The solver's settings come
-bundled too: :class:`Pair` (the method), :class:`Settings` (scalars and the dense rows), :class:`Lanes` (the
-per-lane start, step cap and error scale). The bearing model's hooks are in :mod:`spallsim.gen.integrate`.
+on untouched). The stubs below of the same names document each hook's contract. Hooks are inlined into the step
+loop, which runs without reference counting (see :func:`_steps`): a hook must not allocate arrays (numba refuses
+to compile one that does). The solver's settings come bundled too: :class:`Pair` (the method), :class:`Settings`
+(scalars and the dense rows), :class:`Lanes` (the per-lane start, step cap and error scale). The bearing model's
+hooks are in :mod:`spallsim.gen.integrate`.
 
 Compiled drivers are cached like every kernel (``cache=True``). numba keys a cache entry on the source file of
 the function it compiles, here this file; so that editing a hook does not load a stale driver, each driver's
@@ -442,8 +444,8 @@ def make_driver(rhs: Callable, output: Callable, *, name: str, before_step: Call
     ----------
     rhs, output : numba dispatcher
         The right-hand side and the output hook (see the stubs of the same names in this module for their
-        arguments). Jitted functions; the hooks called per lane (``output``, ``accepted``) are best
-        ``inline="always"``.
+        arguments). Jitted functions, best ``inline="always"`` (a hook called as a function reads the problem's
+        arrays with reference counts); none may allocate.
     name : str
         The problem's name, part of the driver's name (and of its cache file's).
     before_step, start, accepted : numba dispatcher, optional
