@@ -149,7 +149,9 @@ def _case(row, rng: np.random.Generator, bearings) -> Case:
     slip = float(row["cage_slip"])
     # per-ball offsets of the order of the slip: successive passes are unevenly spaced
     offsets = rng.uniform(-1.0, 1.0, bearing.n_balls) * slip * 360.0 / bearing.n_balls
-    operating = Operating(row["rpm"], row["load_n"], float(_row_value(row, "load_angle_deg", 0.0)))
+    operating = Operating(row["rpm"], row["load_n"], float(_row_value(row, "load_angle_deg", 0.0)),
+                          float(_row_value(row, "rotating_load_n", 0.0)),
+                          float(_row_value(row, "rotating_load_angle_deg", 0.0)))
     return Case(bearing, None if not defects else defects[0] if len(defects) == 1 else defects, operating,
                 ball0_angle_deg=rng.uniform(-180.0, 180.0), cage_slip=slip, ball_offsets_deg=tuple(offsets),
                 speed_ripple=float(row["speed_ripple"]), speed_ripple_phase_deg=rng.uniform(-180.0, 180.0),
@@ -237,6 +239,8 @@ def shard_row(result, signal, duration_s: float, params, stored, *, speed_profil
         "defect_profile": defects[0]["profile"] if defects else None,
         "defect_ball": next((float(x["ball"]) for x in defects if x["kind"] == "ball"), math.nan),
         "ball_diameter_spread_um": float(np.ptp(case.ball_radius_deviations_m()) * 2e6),
+        "rotating_load_n": case.operating.rotating_load_n,
+        "rotating_load_angle_deg": case.operating.rotating_load_angle_deg,
         "defects": defects,
     }
 
@@ -552,7 +556,8 @@ Engine: the nonlinear dynamic model of Moazen-Ahmadi & Howard (2013) as correcte
 race, resonator and every ball as degrees of freedom, Hertz contacts, the ball's finite size against the defect's
 sharp edges), started in static equilibrium, anti-aliased to fs_hz. Defects in the outer race, the inner race (turning
 with the shaft) or on a ball (turning with its spin, carried by the cage), with rectangular, sloped or rounded depth
-profiles; the radial load in the direction `load_angle_deg`. Per window: a random cage phase, the spec's cage slip
+profiles; the radial load in the direction `load_angle_deg`, and a force of `rotating_load_n` turning with the shaft
+(unbalance, misalignment). Per window: a random cage phase, the spec's cage slip
 with per-ball offsets of the same order and its speed ripple (so passes are not exactly periodic), and the shaft
 speed constant, a linear ramp from `rpm_start` to `rpm_end` (mean `rpm`) or a sinusoidal fluctuation about `rpm`
 (`speed_profile`); the fault frequencies are given at the window's mean speed.

@@ -57,7 +57,11 @@ JIT = dict(error_model="numpy", cache=True, nogil=True)
 IM_IN, K_S, C_S, IM_R, K_R, C_R, IM_B, C_ROL = 0, 1, 2, 3, 4, 5, 6, 7
 K_IN, K_OUT, R_B, R_I, R_O, RHO_NOM, LOAD_Y, GRAV, OMEGA = 8, 9, 10, 11, 12, 13, 14, 15, 16
 DEPTH, RIP_S, RIP_C, LOAD_X, SPD_INV_DT = 17, 18, 19, 20, 21
-N_PAR = 22
+# A radial force turning with the shaft (unbalance, a bent shaft, a misaligned coupling at 1x): ROT_C = F cos(alpha)
+# and ROT_S = F sin(alpha) [N], alpha its direction from straight down at Phi = 0 (positive with the rotation),
+# ROT_RATE the shaft's nominal angular speed [rad/s]; its direction at Phi is alpha + ROT_RATE Phi.
+ROT_C, ROT_S, ROT_RATE = 22, 23, 24
+N_PAR = 25
 # Rows BALL_DR .. BALL_DR + nb of P (after the rows above): ball j's radius minus r_b [m], the scatter of ball
 # diameters within a grade (zero: equal balls). A bigger ball is compressed more by both races at once.
 BALL_DR = N_PAR
@@ -462,6 +466,22 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
             W[W_TOUCH, j, l] = 0.0
 
 
+@nb.njit(inline="always")
+def rotating_load(f_c, f_s, shaft_angle):
+    """A force turning with the shaft as the load rows hold a load (P[LOAD_X], P[LOAD_Y]: minus the force on the
+    inner race) [N]: F at alpha + shaft_angle from straight down, ``f_c, f_s`` = F cos(alpha), F sin(alpha) [N],
+    ``shaft_angle`` [rad] (docs/model.md, "Equations of motion").
+
+    The force on the race is F (sin(a), -cos(a)) with a = alpha + shaft_angle. Zero force returns exact zeros
+    without trigonometry, so a bearing without one keeps its bits.
+    """
+    if f_c == 0.0 and f_s == 0.0:
+        return 0.0, 0.0
+    ca = math.cos(shaft_angle)
+    sa = math.sin(shaft_angle)
+    return -(f_s * ca + f_c * sa), f_c * ca - f_s * sa
+
+
 @nb.njit(**JIT)
 def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
     """Time derivative dY of the state Y of a group of bearings (docs/model.md, "Equations of motion").
@@ -493,8 +513,8 @@ def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
     -----
     Inner race (eqs. 8, 9 corrected), resonator (eq. 10), ball j (eq. 16 corrected)::
 
-        m_in x''  = sum_j F_in,j,x - c_s x' - k_s x + W_x
-        m_in y''  = sum_j F_in,j,y - c_s y' - k_s y - m_in g + W_y + k_r z + c_r z'
+        m_in x''  = sum_j F_in,j,x - c_s x' - k_s x + W_x + F_rot,x
+        m_in y''  = sum_j F_in,j,y - c_s y' - k_s y - m_in g + W_y + F_rot,y + k_r z + c_r z'
         m_r  y_r'' = -k_r z - c_r z'
         m_b rho'' = m_b rho omega_c^2 - m_b g sin(phi) + R_in - R_out - [c_rol]_* rho'
 
@@ -546,8 +566,10 @@ def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
         vy = Y[nv + 1, l]
         vz = Y[nv + 2, l]
         f_res = P[K_R, l] * z + P[C_R, l] * vz
-        ax = (dY[nv, l] - P[C_S, l] * vx - P[K_S, l] * x - P[LOAD_X, l]) * P[IM_IN, l]
-        ay = (dY[nv + 1, l] - P[C_S, l] * vy - P[K_S, l] * y - P[LOAD_Y, l] + f_res) * P[IM_IN, l] - P[GRAV, l]
+        rot_x, rot_y = rotating_load(P[ROT_C, l], P[ROT_S, l], P[ROT_RATE, l] * Y[ic + PHASE_ROW, l])
+        ax = (dY[nv, l] - P[C_S, l] * vx - P[K_S, l] * x - P[LOAD_X, l] - rot_x) * P[IM_IN, l]
+        ay = (dY[nv + 1, l] - P[C_S, l] * vy - P[K_S, l] * y - P[LOAD_Y, l] - rot_y + f_res) * P[IM_IN, l] \
+            - P[GRAV, l]
         dY[0, l] = vx
         dY[1, l] = vy
         dY[2, l] = vz

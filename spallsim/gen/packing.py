@@ -45,6 +45,9 @@ def _case_columns(case, t_end: float) -> _CaseColumns:
     p[eq.RHO_NOM] = b.r_outer_m - b.r_ball_m
     load_angle = math.radians(op.load_angle_deg)
     p[eq.LOAD_X], p[eq.LOAD_Y] = -op.load_n * math.sin(load_angle), op.load_n * math.cos(load_angle)
+    rot_angle = math.radians(op.rotating_load_angle_deg)
+    p[eq.ROT_C], p[eq.ROT_S] = op.rotating_load_n * math.cos(rot_angle), op.rotating_load_n * math.sin(rot_angle)
+    p[eq.ROT_RATE] = 2 * math.pi * op.rpm / 60.0
     p[eq.GRAV] = dyn.gravity_m_s2
     p[eq.OMEGA] = b.cage_speed_rad_s(op.rpm) * (1.0 - case.cage_slip)
     phase = math.radians(case.speed_ripple_phase_deg)

@@ -307,16 +307,30 @@ class Operating:
         Static radial load W on the shaft [N].
     load_angle_deg : float
         Direction of the load from straight down (-y), positive in the direction of rotation [deg].
+    rotating_load_n : float
+        Amplitude of a radial force that turns with the shaft [N]: a residual unbalance m e omega^2, a bent shaft
+        or a misaligned coupling at once per revolution. It adds to the static load, so the load on a stationary
+        outer-race defect, a ball and the load zone as a whole varies once per shaft turn, and the inner race's
+        defect meets a load of its own direction. Constant in amplitude (its omega^2 change with a few per cent
+        of speed fluctuation is left out).
+    rotating_load_angle_deg : float
+        Its direction from straight down at t = 0 (shaft phase Phi = 0), positive in the direction of rotation
+        [deg]; an inner-race defect at ``angle_deg`` faces the same way as a force at that angle.
     """
 
     rpm: float
     load_n: float
     load_angle_deg: float = 0.0
+    rotating_load_n: float = 0.0
+    rotating_load_angle_deg: float = 0.0
 
     def __post_init__(self) -> None:
         check_range("rpm", self.rpm, 0.0, 60000.0)
         check_range("load_n", self.load_n, 0.0, 1e6, low_open=False)
         check_range("load_angle_deg", self.load_angle_deg, -180.0, 180.0, low_open=False, high_open=False)
+        check_range("rotating_load_n", self.rotating_load_n, 0.0, 1e6, low_open=False)
+        check_range("rotating_load_angle_deg", self.rotating_load_angle_deg, -360.0, 360.0, low_open=False,
+                    high_open=False)
 
 
 #: The keys of each field's table in a parameter set.

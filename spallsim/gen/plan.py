@@ -51,7 +51,7 @@ PLAN_COLUMNS: tuple[str, ...] = (
     "defect2_depth_mm", "defect2_angle_deg", "defect2_profile", "defect2_edge_fraction",
     # the load's direction and the speed profile over the window
     "load_angle_deg", "speed_profile", "ramp_fraction", "fluctuation", "fluctuation_hz", "fluctuation_phase_deg",
-    "rpm_start", "rpm_end", "ball_diameter_variation_um",
+    "rpm_start", "rpm_end", "ball_diameter_variation_um", "rotating_load_n", "rotating_load_angle_deg",
 )
 #: Slot of each drawn quantity in a sample's uniform stream; sensor parameters take slots from _N_FIXED_SLOTS on.
 _SLOTS = {"split": 0, "fault": 1, "bearing": 2, "length": 3, "depth": 4, "angle": 5, "rpm": 6, "load_n": 7,
@@ -61,7 +61,8 @@ _N_FIXED_SLOTS = len(_SLOTS)
 #: Append new ones; never reorder.
 _SLOTS_2 = {"pair": 0, "length_2": 1, "depth_2": 2, "angle_2": 3, "profile": 4, "profile_2": 5, "edge_fraction": 6,
             "edge_fraction_2": 7, "ball": 8, "load_angle": 9, "speed_profile": 10, "ramp_fraction": 11,
-            "fluctuation": 12, "fluctuation_hz": 13, "fluctuation_phase": 14, "ball_diameter_variation": 15}
+            "fluctuation": 12, "fluctuation_hz": 13, "fluctuation_phase": 14, "ball_diameter_variation": 15,
+            "rotating_load": 16, "rotating_load_angle": 17}
 #: Plan columns holding names (None where they do not apply).
 _NAME_COLUMNS = ("defect_kind", "defect_profile", "defect2_kind", "defect2_profile", "speed_profile")
 _SECOND_STREAM = 2  # its spawn-key suffix (1 is the generation stream of spallsim.gen.corpus)
@@ -131,7 +132,8 @@ def sampling_plan(spec: PlanSpec, sample_ids: Iterable[int] | None = None) -> pd
         ``defect_length_mm`` ... and ``defect_profile``, ``defect_edge_fraction`` [-] (None/NaN for healthy
         samples; the edge fraction NaN unless ``sloped``); ``defect_ball`` is the defective ball's index (NaN
         without a ball defect); ``defect2_*`` the second defect of a ``multiple`` sample (None/NaN otherwise).
-        ``load_angle_deg`` [deg];
+        ``load_angle_deg`` [deg]; ``rotating_load_n`` [N] and ``rotating_load_angle_deg`` [deg], the force turning
+        with the shaft and its direction at the window start;
         ``speed_profile`` with ``ramp_fraction`` (``ramp``), ``fluctuation``, ``fluctuation_hz`` [Hz],
         ``fluctuation_phase_deg`` [deg] (``sinusoid``; NaN where they do not apply) and the speed at the
         window's start and end, ``rpm_start``, ``rpm_end`` [rev/min].
@@ -219,5 +221,7 @@ def _later_columns(spec: PlanSpec, ids, fault, bearing, cols) -> dict:
         "rpm_end": np.where(ramp, start * (1 + f), np.where(sine, rpm * (1 + a * sin1), rpm)),
         "ball_diameter_variation_um": spec.bearings.ball_diameter_variation_um.ppf(
             v[:, s["ball_diameter_variation"]]),
+        "rotating_load_n": op.rotating_load_n.ppf(v[:, s["rotating_load"]]),
+        "rotating_load_angle_deg": -180.0 + 360.0 * v[:, s["rotating_load_angle"]],
     })
     return out

@@ -73,6 +73,10 @@ LABEL_COLUMNS = {
     "defect_ball": (pa.float64(), "-", "index of the defective ball (NaN without a ball defect)"),
     "ball_diameter_spread_um": (pa.float64(), "um", "largest minus smallest ball diameter of the bearing (0: equal "
                                                     "balls)"),
+    "rotating_load_n": (pa.float64(), "N", "amplitude of the radial force turning with the shaft (unbalance, "
+                                          "misalignment at 1x; 0: none)"),
+    "rotating_load_angle_deg": (pa.float64(), "deg", "its direction from straight down at the window start, "
+                                                     "positive in the direction of rotation"),
 }
 
 

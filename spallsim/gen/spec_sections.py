@@ -158,6 +158,10 @@ class OperatingSection(_Model):
     load_angle_deg: Annotated[Distribution, Bounds(-180.0, 180.0, low_open=False, high_open=False, unit="deg")] = (
         Field(Fixed(value=0.0), description="direction of the radial load from straight down, positive in the "
                                             "direction of rotation"))
+    rotating_load_n: Annotated[Distribution, Bounds(0.0, 1e6, low_open=False, unit="N")] = Field(
+        Fixed(value=0.0), description="amplitude of a radial force turning with the shaft (residual unbalance, a "
+                                      "bent shaft, coupling misalignment at 1x), on top of the static load; its "
+                                      "direction at the window start is uniform over the turn")
     speed_profile: Annotated[NameDistribution, Names(SPEED_PROFILES)] = Field(
         FixedName(value="constant"), description="shaft speed over the window: constant at `rpm`, a linear ramp "
                                                  "whose mean is `rpm`, or `rpm` (1 + fluctuation sin(2 pi "
