@@ -47,6 +47,8 @@ def _build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--ball", type=int, default=0, help="the defective ball of --fault ball (default 0)")
     sim.add_argument("--rpm", type=float, required=True, help="shaft speed [rev/min]")
     sim.add_argument("--load-n", type=float, required=True, help="radial load [N]")
+    sim.add_argument("--rotating-load-n", type=float, default=0.0,
+                     help="amplitude of a radial force turning with the shaft (unbalance, runout) [N] (default 0)")
     sim.add_argument("--duration-s", type=float, default=0.5, help="window length [s] (default 0.5)")
     sim.add_argument("--fs-hz", type=float, default=48000.0, help="sampling rate [Hz] (default 48000)")
     sim.add_argument("--out", type=Path, required=True, help="output .parquet file")
@@ -132,7 +134,8 @@ def _case_from_args(args) -> Case:
     extra = {"ball": args.ball} if args.fault == "ball" else {}
     defect = None if args.healthy else DEFECT_CLASSES[args.fault](args.length_mm, args.depth_mm,
                                                                   angle_deg=args.angle_deg, **extra)
-    return Case(Bearing.from_catalog(args.bearing), defect, Operating(args.rpm, args.load_n))
+    operating = Operating(args.rpm, args.load_n, rotating_load_n=args.rotating_load_n)
+    return Case(Bearing.from_catalog(args.bearing), defect, operating)
 
 
 def _json_value(v):

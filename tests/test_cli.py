@@ -38,8 +38,8 @@ def test_simulate_writes_signals_and_metadata(written):
     meta = json.loads(table.schema.metadata[b"spallsim"])
     assert meta["defects"] == [{"kind": "outer_race", "length_mm": 1.1, "depth_mm": 0.25, "angle_deg": 0.0,
                                 "profile": [[0.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, 0.0]]}]
-    assert meta["bearing"]["n_balls"] == 9 and meta["operating"] == {"rpm": 1200.0, "load_n": 1000.0,
-                                                                   "load_angle_deg": 0.0}
+    assert meta["bearing"]["n_balls"] == 9 and meta["operating"] == {
+        "rpm": 1200.0, "load_n": 1000.0, "load_angle_deg": 0.0, "rotating_load_n": 0.0, "rotating_load_angle_deg": 0.0}
     assert meta["fs_hz"] == FS and meta["duration_s"] == DURATION_S and "shaft_stiffness_n_m" in meta["dynamics"]
     assert meta["spallsim_version"] and meta["events"]
 

@@ -56,7 +56,8 @@ test = 0.2
 REQUIRED = ["sample_id", "split", "signal", "fs_hz", "rpm", "load_n", "fault", "defect_length_mm", "defect_depth_mm",
             "defect_angle_deg", "snr_db", "bearing", "n_balls", "ball_diameter_mm", "pitch_diameter_mm",
             "contact_angle_deg", "bpfo_hz", "bpfi_hz", "bsf_hz", "ftf_hz", "events", "load_angle_deg", "rpm_start",
-            "rpm_end", "speed_profile", "defect_profile", "defect_ball", "defects"]
+            "rpm_end", "speed_profile", "defect_profile", "defect_ball", "defects", "rotating_load_n",
+            "rotating_load_angle_deg"]
 
 
 @pytest.fixture(scope="module")
@@ -252,6 +253,7 @@ edge_fraction = {dist = "uniform", low = 0.1, high = 0.3}
 rpm = {dist = "uniform", low = 1400, high = 1800}
 load_n = 1500
 load_angle_deg = {dist = "uniform", low = -20, high = 20}
+rotating_load_n = {dist = "loguniform", low = 1, high = 100}
 speed_profile = {dist = "choice", values = ["constant", "ramp", "sinusoid"]}
 ramp_fraction = 0.1
 fluctuation = 0.03
@@ -290,6 +292,9 @@ def test_cases_follow_the_plan():
             if d.kind == "ball":
                 assert d.ball == row.defect_ball
         assert case.operating.rpm == row.rpm and case.operating.load_angle_deg == row.load_angle_deg
+        assert (case.operating.rotating_load_n, case.operating.rotating_load_angle_deg) == (
+            row.rotating_load_n, row.rotating_load_angle_deg)
+        assert 1.0 <= row.rotating_load_n <= 100.0 and -180.0 <= row.rotating_load_angle_deg <= 180.0
         if row.speed_profile == "constant":
             assert case.speed_profile is None
         else:
@@ -361,7 +366,7 @@ def test_inner_race_ball_and_multiple_corpus(mixed):
     plan = spec.plan().set_index("sample_id")
     assert set(df.fault) >= {"inner_race", "ball", "multiple"}
     for col in ("fault", "rpm", "rpm_start", "rpm_end", "speed_profile", "load_angle_deg", "defect_length_mm",
-                "defect_profile"):
+                "defect_profile", "rotating_load_n", "rotating_load_angle_deg"):
         assert (df[col] == plan[col]).all() or ((df[col] == plan[col]) | df[col].isna() & plan[col].isna()).all(), col
     for i, r in df.iterrows():
         p = plan.loc[i]
