@@ -81,8 +81,8 @@ from spallsim.gen.equations import (
     LANES,
     N_EXTRA,
     OMEGA,
-    RIP_C,
-    RIP_S,
+    RIPPLE_COS,
+    RIPPLE_SIN,
     SLOT_ACTIVE,
     SPD_INV_DT,
     W_OM,
@@ -234,7 +234,7 @@ def _rdtsc_pair_cost(n):
 
 
 @nb.njit(**JIT)
-def _rhs_timed(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
+def _rhs_timed(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, work):
     """equations.rhs, statement for statement, with the cycle counter read between its three parts: returns the
     ticks of (speed prologue + ball loop, defect pass, tail) and whether the defect pass ran."""
     t0 = _rdtsc()
@@ -246,9 +246,9 @@ def _rhs_timed(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
         x = max(Y[ic + 2, ln], 0.0) * P[SPD_INV_DT, ln]
         i = min(int(x), last_knot)
         f = SPD[i, ln] + (SPD[i + 1, ln] - SPD[i, ln]) * min(x - i, 1.0)
-        f *= 1.0 + P[RIP_S, ln] * Y[ic + 1, ln] + P[RIP_C, ln] * Y[ic, ln]
-        W[W_OM, 0, ln] = P[OMEGA, ln] * f
-        W[W_OM, 1, ln] = f
+        f *= 1.0 + P[RIPPLE_COS, ln] * Y[ic + 1, ln] + P[RIPPLE_SIN, ln] * Y[ic, ln]
+        work[W_OM, 0, ln] = P[OMEGA, ln] * f
+        work[W_OM, 1, ln] = f
         dY[nv, ln] = 0.0
         dY[nv + 1, ln] = 0.0
     for j in range(nball):
@@ -258,7 +258,7 @@ def _rhs_timed(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
             dY[nv, ln] -= q_in * dx
             dY[nv + 1, ln] -= q_in * dy
             touch = 1.0 if (d_in > 0.0) | (d_out > 0.0) else 0.0
-            om = W[W_OM, 0, ln]
+            om = work[W_OM, 0, ln]
             ud = Y[nv + 3 + j, ln]
             dY[3 + j, ln] = ud
             dY[nv + 3 + j, ln] = (rho * om * om - P[GRAV, ln] * s + P[IM_B, ln] * (
@@ -269,7 +269,7 @@ def _rhs_timed(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
         for ln in range(LANES):
             active += slot[k, SLOT_ACTIVE, ln]
     if active:
-        defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W)
+        defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, work)
     t2 = _rdtsc()
     for ln in range(LANES):
         x = Y[0, ln]
@@ -288,11 +288,11 @@ def _rhs_timed(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
         dY[nv, ln] = ax
         dY[nv + 1, ln] = ay
         dY[nv + 2, ln] = -f_res * P[IM_R, ln] - ay
-        om = W[W_OM, 0, ln]
+        om = work[W_OM, 0, ln]
         dY[ic, ln] = -om * Y[ic + 1, ln]
         dY[ic + 1, ln] = om * Y[ic, ln]
         dY[ic + 2, ln] = 1.0
-        dY[ic + 3, ln] = W[W_OM, 1, ln]
+        dY[ic + 3, ln] = work[W_OM, 1, ln]
     t3 = _rdtsc()
     return t1 - t0, t2 - t1, t3 - t2, active > 0
 
@@ -328,7 +328,7 @@ def _analyse_step(Y, P, CA, SA, K, err_w, hs, inv_scale, err, active, slot, diag
                     row2 = r
         phase = 0
         for k in range(slot.shape[0]):
-            if slot[k, 2, ln]:
+            if slot[k, eq.SLOT_ACTIVE, ln]:
                 phase = max(phase, 1)
                 if (diag[k, X_EN, ln] > 0.0) & (diag[k, X_EX, ln] > 0.0):
                     phase = 2
@@ -342,7 +342,7 @@ def _analyse_step(Y, P, CA, SA, K, err_w, hs, inv_scale, err, active, slot, diag
             d_in, d_out = ball_contact(Y, P, CA, SA, ball, ln)[6:]
             state = (1 if d_in > 0.0 else 0) + (1 if d_out > 0.0 else 0)
             for k in range(slot.shape[0]):
-                if slot[k, 2, ln] & (slot[k, 0, ln] == ball):
+                if slot[k, eq.SLOT_ACTIVE, ln] & (slot[k, eq.SLOT_BALL, ln] == ball):
                     state += 3
                     break
         i = n_rec[0]
@@ -423,7 +423,7 @@ def profiled_group(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_
     K = np.zeros((7, ns, L))
     slot = np.zeros((n_slot, 3, L), dtype=np.int64)
     diag = np.empty((n_slot, eq.N_DIAG, L))
-    W = np.empty((eq.N_W, nball, L))
+    work = np.empty((eq.N_W, nball, L))
     n_entry = GE.shape[0]
     prev = np.full((n_entry, nball, eq.N_DIAG, L), eq.OUTSIDE)
     for e in range(n_entry):
@@ -448,13 +448,13 @@ def profiled_group(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_
     val = np.empty(dense_rows.shape[0])
 
     update_slots(Y, CA, SA, GE, slot, True, h)
-    _rhs_timed(Y, P, CA, SA, SPD, GE, GV, slot, K[0], diag, W)
+    _rhs_timed(Y, P, CA, SA, SPD, GE, GV, slot, K[0], diag, work)
     for ln in range(L):
         for k in range(n_slot):
-            if not slot[k, 2, ln]:
+            if not slot[k, eq.SLOT_ACTIVE, ln]:
                 continue
-            e = slot[k, 1, ln]
-            j = slot[k, 0, ln]
+            e = slot[k, eq.SLOT_ENTRY, ln]
+            j = slot[k, eq.SLOT_BALL, ln]
             for r in range(eq.N_DIAG):
                 prev[e, j, r, ln] = diag[k, r, ln]
             if diag[k, X_EN, ln] > 0.0 and diag[k, X_EX, ln] > 0.0 and n_ev[ln] < ev.shape[1]:
@@ -491,7 +491,7 @@ def profiled_group(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_
             _stage(Y, K, tab, s, hs, Yt)
             t1 = _rdtsc()
             kk = s + 1 if s < n_inner else 6
-            a, b, c, d = _rhs_timed(Yt, P, CA, SA, SPD, GE, GV, slot, K[kk], diag, W)
+            a, b, c, d = _rhs_timed(Yt, P, CA, SA, SPD, GE, GV, slot, K[kk], diag, work)
             t2 = _rdtsc()
             T[S_STAGE] += t1 - t0
             NT[S_STAGE] += 1
@@ -521,7 +521,7 @@ def profiled_group(P, CA, SA, SPD, GE, GV, Y0, inv_scale, k0, k_first, t_end, h_
                     snap_take[i, ln] = 1.0 if (active[ln] and err[ln] <= 1.0) else 0.0
                     ph = 0
                     for k in range(n_slot):
-                        if slot[k, 2, ln]:
+                        if slot[k, eq.SLOT_ACTIVE, ln]:
                             ph = max(ph, 1)
                             if (diag[k, X_EN, ln] > 0.0) & (diag[k, X_EX, ln] > 0.0):
                                 ph = 2
@@ -654,7 +654,7 @@ def jacobian_ratios(run, groups):
         scale = error_scale(P, BEARING.n_balls)
         ns = ga["Y0"].shape[0]
         diag = np.empty((ga["n_slot"], eq.N_DIAG, LANES))
-        W = np.empty((eq.N_W, BEARING.n_balls, LANES))
+        work = np.empty((eq.N_W, BEARING.n_balls, LANES))
         dp, dm = np.empty((ns, LANES)), np.empty((ns, LANES))
         m_b = 1.0 / P[IM_B]
         w_r = np.sqrt(P[K_R] * P[IM_R])
@@ -667,8 +667,8 @@ def jacobian_ratios(run, groups):
                 Yp, Ym = Y.copy(), Y.copy()
                 Yp[r] += eps
                 Ym[r] -= eps
-                eq.rhs(Yp, *ki.kernel(), slot, dp, diag, W)
-                eq.rhs(Ym, *ki.kernel(), slot, dm, diag, W)
+                eq.rhs(Yp, *ki.kernel(), slot, dp, diag, work)
+                eq.rhs(Ym, *ki.kernel(), slot, dm, diag, work)
                 J[:, :, r] = ((dp - dm) / (2 * eps)).T
             d_in, d_out = np.empty((BEARING.n_balls, LANES)), np.empty((BEARING.n_balls, LANES))
             eq.ball_deflections(Y, P, ki.CA, ki.SA, d_in, d_out)
@@ -887,7 +887,7 @@ def ball_loop_count():
     src = _rhs_timed.py_func
     g = dict(src.__globals__)
 
-    def ball_only(Y, P, CA, SA, dY, W):
+    def ball_only(Y, P, CA, SA, dY, work):
         nv = (Y.shape[0] - N_EXTRA) // 2
         for j in range(nv - 3):
             for ln in range(LANES):
@@ -896,7 +896,7 @@ def ball_loop_count():
                 dY[nv, ln] -= q_in * dx
                 dY[nv + 1, ln] -= q_in * dy
                 touch = 1.0 if (d_in > 0.0) | (d_out > 0.0) else 0.0
-                om = W[W_OM, 0, ln]
+                om = work[W_OM, 0, ln]
                 ud = Y[nv + 3 + j, ln]
                 dY[3 + j, ln] = ud
                 dY[nv + 3 + j, ln] = (rho * om * om - P[GRAV, ln] * s + P[IM_B, ln] * (
@@ -1064,13 +1064,13 @@ def vector_probe(path: str) -> None:
     ig.update_slots(ga["Y0"], ki.CA, ki.SA, ki.GE, slot, True, np.zeros(LANES))
     dY = np.empty_like(ga["Y0"])
     diag = np.empty((ga["n_slot"], eq.N_DIAG, LANES))
-    W = np.empty((eq.N_W, BEARING.n_balls, LANES))
+    work = np.empty((eq.N_W, BEARING.n_balls, LANES))
     for name, fn in (("rhs_ref_ns", eq.rhs), ("rhs_vec_ns", rhs)):
         loop = _rhs_loop_for(fn)
-        loop(10, ga["Y0"], *ki.kernel(), slot, dY, diag, W)
+        loop(10, ga["Y0"], *ki.kernel(), slot, dY, diag, work)
         for _ in range(5):
             t0 = time.perf_counter()
-            loop(100_000, ga["Y0"], *ki.kernel(), slot, dY, diag, W)
+            loop(100_000, ga["Y0"], *ki.kernel(), slot, dY, diag, work)
             result[name].append((time.perf_counter() - t0) / 100_000 * 1e9)
     result["vec_asm"] = {name: _asm_ops(fn) for name, fn in kernels.items()}
     print(json.dumps(result))
@@ -1113,9 +1113,9 @@ def llvm_why():
 
 
 def _rhs_loop_for(fn):
-    def loop(n, Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
+    def loop(n, Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, work):
         for _ in range(n):
-            fn(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W)
+            fn(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, work)
     return nb.njit(error_model="numpy")(loop)
 
 

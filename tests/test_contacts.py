@@ -296,8 +296,8 @@ def test_rectangular_outer_race_defect_gives_exactly_the_papers_contacts():
     slot[0, eq.SLOT_BALL], slot[0, eq.SLOT_ENTRY], slot[0, eq.SLOT_ACTIVE] = 0, 0, 1
     dY = np.zeros_like(Y)
     diag = np.full((ki.n_slot, eq.N_DIAG, eq.LANES), np.nan)
-    W = np.full((eq.N_W, nb_, eq.LANES), 7.0)
-    eq.defect_pass(Y, ki.P, ki.CA, ki.SA, ki.GE, ki.GV, slot, dY, diag, W)
+    work = np.full((eq.N_W, nb_, eq.LANES), 7.0)
+    eq.defect_pass(Y, ki.P, ki.CA, ki.SA, ki.GE, ki.GV, slot, dY, diag, work)
 
     k_out, im_b = ki.P[eq.K_OUT], ki.P[eq.IM_B]
     hertz = lambda k, d: k * np.maximum(d, 0.0) ** 1.5  # noqa: E731
@@ -335,7 +335,7 @@ def test_rectangular_outer_race_defect_gives_exactly_the_papers_contacts():
     # nothing on the inner race, no other ball touched, the work rows back at their defaults
     assert not dY[nv].any() and not dY[nv + 1].any()
     assert not np.delete(dY, nv + 3, axis=0).any()
-    np.testing.assert_array_equal(W[[eq.W_MIN, eq.W_MOUT, eq.W_FR, eq.W_TOUCH], 0],
+    np.testing.assert_array_equal(work[[eq.W_MIN, eq.W_MOUT, eq.W_FR, eq.W_TOUCH], 0],
                                   np.array([1.0, 1.0, 0.0, 0.0])[:, None] * np.ones(eq.LANES))
     # outside the span: no contact at all
     out = ~inside
@@ -431,8 +431,8 @@ def test_defect_pass_contacts_are_the_local_extrema_of_the_distance(where, profi
     slot[0, eq.SLOT_ENTRY], slot[0, eq.SLOT_ACTIVE] = entry, 1
     dY = np.zeros_like(Y)
     diag = np.full((ki.n_slot, eq.N_DIAG, eq.LANES), np.nan)
-    W = np.empty((eq.N_W, nb_, eq.LANES))
-    eq.defect_pass(Y, ki.P, ki.CA, ki.SA, ki.GE, ki.GV, slot, dY, diag, W)
+    work = np.empty((eq.N_W, nb_, eq.LANES))
+    eq.defect_pass(Y, ki.P, ki.CA, ki.SA, ki.GE, ki.GV, slot, dY, diag, work)
 
     touched = 0
     for lane in range(eq.LANES):

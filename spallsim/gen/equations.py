@@ -56,7 +56,7 @@ JIT = dict(error_model="numpy", cache=True, nogil=True)
 # Parameter rows of P[row, lane] (SI). Masses are stored inverted: the right-hand side multiplies.
 IM_IN, K_S, C_S, IM_R, K_R, C_R, IM_B, C_ROL = 0, 1, 2, 3, 4, 5, 6, 7
 K_IN, K_OUT, R_B, R_I, R_O, RHO_NOM, LOAD_Y, GRAV, OMEGA = 8, 9, 10, 11, 12, 13, 14, 15, 16
-DEPTH, RIP_S, RIP_C, LOAD_X, SPD_INV_DT = 17, 18, 19, 20, 21
+DEPTH, RIPPLE_COS, RIPPLE_SIN, LOAD_X, SPD_INV_DT = 17, 18, 19, 20, 21
 # A radial force turning with the shaft (unbalance, a bent shaft, a misaligned coupling at 1x): ROT_C = F cos(alpha)
 # and ROT_S = F sin(alpha) [N], alpha its direction from straight down at Phi = 0 (positive with the rotation),
 # ROT_RATE the shaft's nominal angular speed [rad/s]; its direction at Phi is alpha + ROT_RATE Phi.
@@ -94,9 +94,9 @@ X_EN, X_EX, D_EN, D_BOT, D_EX, D_ANY, Q_EN, Q_BOT, Q_EX = range(9)
 N_DIAG = 9
 OUTSIDE = -1.0  # deflection reported for a contact that cannot exist (outside the defect)
 
-# Work rows W[row, ball, lane] of the defect pass, per ball under a defect: raceway contacts kept (1) or
+# Work rows work[row, ball, lane] of the defect pass, per ball under a defect: raceway contacts kept (1) or
 # replaced by the defect's (0), the defects' radial force on the ball [N], whether it touches a defect;
-# W[W_OM, 0 / 1, lane] hold the cage speed [rad/s] and Phi'.
+# work[W_OM, 0 / 1, lane] hold the cage speed [rad/s] and Phi'.
 W_MIN, W_MOUT, W_FR, W_TOUCH, W_OM = 0, 1, 2, 3, 4
 N_W = 5
 
@@ -331,7 +331,7 @@ def add_by_role(role, x, entry, bottom, exit_):
 
 
 @nb.njit(**JIT)
-def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
+def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, work):
     """Contacts of every active slot's ball with its defect entry (see
     :func:`spallsim.gen.integrate.update_slots`), as corrections to what the ball loop gave the ball and
     the inner race (raceway contacts only), and diagnostics into diag.
@@ -347,10 +347,10 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
         for l in range(LANES):
             if slot[k, SLOT_ACTIVE, l]:
                 j = slot[k, SLOT_BALL, l]
-                W[W_MIN, j, l] = 1.0
-                W[W_MOUT, j, l] = 1.0
-                W[W_FR, j, l] = 0.0
-                W[W_TOUCH, j, l] = 0.0
+                work[W_MIN, j, l] = 1.0
+                work[W_MOUT, j, l] = 1.0
+                work[W_FR, j, l] = 0.0
+                work[W_TOUCH, j, l] = 0.0
     for k in range(slot.shape[0]):
         for l in range(LANES):
             if not slot[k, SLOT_ACTIVE, l]:
@@ -386,10 +386,10 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
                     diag[k, r, l] = OUTSIDE if r < Q_EN else 0.0
                 continue
             if (kind == KIND_OUTER) | (kind == KIND_BALL_OUT):
-                W[W_MOUT, j, l] = 0.0
+                work[W_MOUT, j, l] = 0.0
                 d_any = d_in  # the raceway contact this defect leaves in place
             else:
-                W[W_MIN, j, l] = 0.0
+                work[W_MIN, j, l] = 0.0
                 d_any = Y[3 + j, l] + dr  # the outer raceway's
             r_partner = partner_radius(kind, GE[e, GE_RQ, l], dr)
             k_hertz = GE[e, GE_K, l]
@@ -424,9 +424,9 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
                         fr, fix, fiy = distribute_force(kind, fx, fy, c, s, fr, fix, fiy)
                 end_prev = at_end
                 x0, y0, c0, s0 = x1, y1, c1, s1
-            W[W_FR, j, l] += fr
+            work[W_FR, j, l] += fr
             if (q_en > 0.0) | (q_bot > 0.0) | (q_ex > 0.0):
-                W[W_TOUCH, j, l] = 1.0
+                work[W_TOUCH, j, l] = 1.0
             dY[nv, l] += fix
             dY[nv + 1, l] += fiy
             diag[k, D_EN, l] = pen_en
@@ -443,9 +443,9 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
             j = slot[k, SLOT_BALL, l]
             if not slot[k, SLOT_ACTIVE, l]:
                 continue
-            m_in = W[W_MIN, j, l]
-            m_out = W[W_MOUT, j, l]
-            if (m_in == 1.0) & (m_out == 1.0) & (W[W_FR, j, l] == 0.0) & (W[W_TOUCH, j, l] == 0.0):
+            m_in = work[W_MIN, j, l]
+            m_out = work[W_MOUT, j, l]
+            if (m_in == 1.0) & (m_out == 1.0) & (work[W_FR, j, l] == 0.0) & (work[W_TOUCH, j, l] == 0.0):
                 continue  # no defect under this ball: the ball loop was right
             dr = P[BALL_DR + j, l]
             c, s, dx, dy, inv_dist, d_in = ball_geometry(Y[ic, l], Y[ic + 1, l], CA[j, l], SA[j, l],
@@ -456,14 +456,14 @@ def defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W):
             dY[nv, l] += q_in * dx
             dY[nv + 1, l] += q_in * dy
             loop_touch = 1.0 if (d_in > 0.0) | (d_out > 0.0) else 0.0
-            touch = 1.0 if (d_in * m_in > 0.0) | (d_out * m_out > 0.0) | (W[W_TOUCH, j, l] > 0.0) else 0.0
+            touch = 1.0 if (d_in * m_in > 0.0) | (d_out * m_out > 0.0) | (work[W_TOUCH, j, l] > 0.0) else 0.0
             dY[nv + 3 + j, l] += P[IM_B, l] * (
-                -q_in * (dx * c + dy * s) + hertz(P[K_OUT, l], d_out) * (1.0 - m_out) + W[W_FR, j, l]
+                -q_in * (dx * c + dy * s) + hertz(P[K_OUT, l], d_out) * (1.0 - m_out) + work[W_FR, j, l]
                 + (loop_touch - touch) * P[C_ROL, l] * Y[nv + 3 + j, l])
-            W[W_MIN, j, l] = 1.0  # done: another slot of the same ball finds the defaults
-            W[W_MOUT, j, l] = 1.0
-            W[W_FR, j, l] = 0.0
-            W[W_TOUCH, j, l] = 0.0
+            work[W_MIN, j, l] = 1.0  # done: another slot of the same ball finds the defaults
+            work[W_MOUT, j, l] = 1.0
+            work[W_FR, j, l] = 0.0
+            work[W_TOUCH, j, l] = 0.0
 
 
 @nb.njit(inline="always")
@@ -483,7 +483,7 @@ def rotating_load(f_c, f_s, shaft_angle):
 
 
 @nb.njit(**JIT)
-def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
+def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, work):
     """Time derivative dY of the state Y of a group of bearings (docs/model.md, "Equations of motion").
 
     Parameters
@@ -506,7 +506,7 @@ def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
         Output: derivative.
     diag : ndarray, shape (n_slot, N_DIAG, L)
         Output: contact diagnostics of the active slots (for event detection and traces).
-    W : ndarray, shape (N_W, nb, L)
+    work : ndarray, shape (N_W, nb, L)
         Work space of the defect pass.
 
     Notes
@@ -528,14 +528,14 @@ def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
     last_knot = SPD.shape[0] - 2
     for l in range(LANES):
         # Phi' = omega(tau) / omega_nominal (1 + a sin(theta + phi)): the speed profile, interpolated in its
-        # uniform table, times the ripple locked to the cage angle theta (RIP_S = a cos(phi) and
-        # RIP_C = a sin(phi) multiply the cage phasor, so the ripple needs no state of its own)
+        # uniform table, times the ripple locked to the cage angle theta (RIPPLE_COS = a cos(phi) and
+        # RIPPLE_SIN = a sin(phi) multiply the cage phasor, so the ripple needs no state of its own)
         x = max(Y[ic + 2, l], 0.0) * P[SPD_INV_DT, l]
         i = min(int(x), last_knot)
         f = SPD[i, l] + (SPD[i + 1, l] - SPD[i, l]) * min(x - i, 1.0)
-        f *= 1.0 + P[RIP_S, l] * Y[ic + 1, l] + P[RIP_C, l] * Y[ic, l]
-        W[W_OM, 0, l] = P[OMEGA, l] * f
-        W[W_OM, 1, l] = f
+        f *= 1.0 + P[RIPPLE_COS, l] * Y[ic + 1, l] + P[RIPPLE_SIN, l] * Y[ic, l]
+        work[W_OM, 0, l] = P[OMEGA, l] * f
+        work[W_OM, 1, l] = f
         # ball forces on the inner race accumulate straight into its acceleration rows; fewer memory
         # streams in the loop let LLVM prove it safe to vectorise over lanes
         dY[nv, l] = 0.0
@@ -547,7 +547,7 @@ def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
             dY[nv, l] -= q_in * dx
             dY[nv + 1, l] -= q_in * dy
             touch = 1.0 if (d_in > 0.0) | (d_out > 0.0) else 0.0
-            om = W[W_OM, 0, l]
+            om = work[W_OM, 0, l]
             ud = Y[nv + 3 + j, l]
             dY[3 + j, l] = ud
             dY[nv + 3 + j, l] = (rho * om * om - P[GRAV, l] * s + P[IM_B, l] * (
@@ -557,7 +557,7 @@ def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
         for l in range(LANES):
             active += slot[k, SLOT_ACTIVE, l]
     if active:  # the call itself costs ~20 % of a right-hand side (reference counts of its arrays)
-        defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, W)
+        defect_pass(Y, P, CA, SA, GE, GV, slot, dY, diag, work)
     for l in range(LANES):
         x = Y[0, l]
         y = Y[1, l]
@@ -576,11 +576,11 @@ def rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W):
         dY[nv, l] = ax
         dY[nv + 1, l] = ay
         dY[nv + 2, l] = -f_res * P[IM_R, l] - ay
-        om = W[W_OM, 0, l]
+        om = work[W_OM, 0, l]
         dY[ic, l] = -om * Y[ic + 1, l]
         dY[ic + 1, l] = om * Y[ic, l]
         dY[ic + 2, l] = 1.0
-        dY[ic + 3, l] = W[W_OM, 1, l]
+        dY[ic + 3, l] = work[W_OM, 1, l]
 
 
 @nb.njit(**JIT)

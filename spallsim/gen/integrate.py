@@ -51,6 +51,9 @@ from spallsim.gen.equations import (
     N_EXTRA,
     N_W,
     OUTSIDE,
+    SLOT_ACTIVE,
+    SLOT_BALL,
+    SLOT_ENTRY,
     X_EN,
     X_EX,
     body_frame,
@@ -115,7 +118,7 @@ class BearingGroup(NamedTuple):
     GV: np.ndarray
     slot: np.ndarray
     diag: np.ndarray
-    W: np.ndarray
+    work: np.ndarray
     prev: np.ndarray
     open_rec: np.ndarray
     out: np.ndarray
@@ -156,9 +159,9 @@ def update_slots(Y, CA, SA, GE, slot, search, h):
     for l in range(Y.shape[1]):
         if search:
             for k in range(slot.shape[0]):
-                slot[k, 0, l] = 0
-                slot[k, 1, l] = -1
-                slot[k, 2, l] = 0
+                slot[k, SLOT_BALL, l] = 0
+                slot[k, SLOT_ENTRY, l] = -1
+                slot[k, SLOT_ACTIVE, l] = 0
         for e in range(GE.shape[0]):
             kind = GE[e, GE_KIND, l]
             if kind == KIND_NONE:
@@ -166,7 +169,7 @@ def update_slots(Y, CA, SA, GE, slot, search, h):
             sign = GE[e, GE_SIGN, l]
             phi0, rate, phase = GE[e, GE_PHI0, l], GE[e, GE_RATE, l], Y[ic + 3, l]
             a = int(GE[e, GE_SLOT0, l])
-            first = slot[a, 0, l]
+            first = slot[a, SLOT_BALL, l]
             if kind >= KIND_BALL_OUT:
                 first = int(GE[e, GE_BALL, l])
             elif search:
@@ -197,10 +200,10 @@ def update_slots(Y, CA, SA, GE, slot, search, h):
                 if kind == KIND_BALL_IN:  # the inner contact faces the other way
                     c = -c
                     s = -s
-                slot[a + k, 0, l] = j
-                slot[a + k, 1, l] = e
-                slot[a + k, 2, l] = ((sign * (e0c * s - e0s * c) > -band) & (sign * (c * e1s - s * e1c) > -band)
-                                     & (c * e0c + s * e0s > 0.0))
+                slot[a + k, SLOT_BALL, l] = j
+                slot[a + k, SLOT_ENTRY, l] = e
+                slot[a + k, SLOT_ACTIVE, l] = ((sign * (e0c * s - e0s * c) > -band)
+                                               & (sign * (c * e1s - s * e1c) > -band) & (c * e0c + s * e0s > 0.0))
 
 
 @nb.njit(inline="always")
@@ -220,10 +223,10 @@ def _track_events(l, t_old, h, slot, diag, prev, open_rec, ev, n_ev):
     ball touches nothing, the exit when the direction leaves the span.
     """
     for k in range(slot.shape[0]):
-        if not slot[k, 2, l]:
+        if not slot[k, SLOT_ACTIVE, l]:
             continue
-        e = slot[k, 1, l]
-        j = slot[k, 0, l]
+        e = slot[k, SLOT_ENTRY, l]
+        j = slot[k, SLOT_BALL, l]
         p_xen, p_xex = prev[e, j, X_EN, l], prev[e, j, X_EX, l]
         c_xen, c_xex = diag[k, X_EN, l], diag[k, X_EX, l]
         was_in = p_xen > 0.0 and p_xex > 0.0
@@ -263,7 +266,7 @@ def _track_events(l, t_old, h, slot, diag, prev, open_rec, ev, n_ev):
 @nb.njit(inline="always")
 def _rhs(g, t, Y, dY):
     """The right-hand side; the time is a state row (tau), so ``t`` is not needed."""
-    rhs(Y, g.P, g.CA, g.SA, g.SPD, g.GE, g.GV, g.slot, dY, g.diag, g.W)
+    rhs(Y, g.P, g.CA, g.SA, g.SPD, g.GE, g.GV, g.slot, dY, g.diag, g.work)
 
 
 @nb.njit(inline="always")
@@ -278,10 +281,10 @@ def _start(g, Y):
     diag, prev, open_rec, ev, n_ev, slot = g.diag, g.prev, g.open_rec, g.ev, g.n_ev, g.slot
     for l in range(LANES):
         for k in range(slot.shape[0]):
-            if not slot[k, 2, l]:
+            if not slot[k, SLOT_ACTIVE, l]:
                 continue
-            e = slot[k, 1, l]
-            j = slot[k, 0, l]
+            e = slot[k, SLOT_ENTRY, l]
+            j = slot[k, SLOT_BALL, l]
             for r in range(N_DIAG):
                 prev[e, j, r, l] = diag[k, r, l]
             if diag[k, X_EN, l] > 0.0 and diag[k, X_EX, l] > 0.0 and n_ev[l] < ev.shape[1]:

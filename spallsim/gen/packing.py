@@ -51,7 +51,7 @@ def _case_columns(case, t_end: float) -> _CaseColumns:
     p[eq.GRAV] = dyn.gravity_m_s2
     p[eq.OMEGA] = b.cage_speed_rad_s(op.rpm) * (1.0 - case.cage_slip)
     phase = math.radians(case.speed_ripple_phase_deg)
-    p[eq.RIP_S], p[eq.RIP_C] = case.speed_ripple * math.cos(phase), case.speed_ripple * math.sin(phase)
+    p[eq.RIPPLE_COS], p[eq.RIPPLE_SIN] = case.speed_ripple * math.cos(phase), case.speed_ripple * math.sin(phase)
     p[eq.DEPTH] = max([d.depth_mm * 1e-3 for d in case.defects], default=0.0)
     if case.speed_profile is None:
         table = np.ones(2)

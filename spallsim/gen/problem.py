@@ -243,7 +243,7 @@ class BearingProblem:
         kernel = ki.kernel()
         slot = np.zeros((ki.n_slot, 3, LANES), dtype=np.int64)
         diag = np.empty((ki.n_slot, eq.N_DIAG, LANES))
-        W = np.empty((eq.N_W, self.n_balls, LANES))
+        work = np.empty((eq.N_W, self.n_balls, LANES))
         Y = np.empty((self.n_states, LANES))
         dY = np.empty_like(Y)
         no_step = np.zeros(LANES)
@@ -252,7 +252,7 @@ class BearingProblem:
             # the kernel's lane count is fixed: lanes 1.. hold copies and cost ~0.5 us of each call's ~10 us
             Y[:] = y[:, None]
             update_slots(Y, ki.CA, ki.SA, ki.GE, slot, True, no_step)
-            eq.rhs(Y, *kernel, slot, dY, diag, W)
+            eq.rhs(Y, *kernel, slot, dY, diag, work)
             return dY[:, 0].copy()
 
         return f

@@ -30,7 +30,7 @@ def _equilibrium(P, CA, SA, SPD, GE, GV, Y, n_slot):
     nball = nv - 3
     dY = np.empty_like(Y)
     diag = np.empty((n_slot, eq.N_DIAG, n))
-    W = np.empty((eq.N_W, nball, n))
+    work = np.empty((eq.N_W, nball, n))
     slot = np.zeros((n_slot, 3, n), dtype=np.int64)
     update_slots(Y, CA, SA, GE, slot, True, np.zeros(n))
     lo = np.empty((nball, n))
@@ -48,7 +48,7 @@ def _equilibrium(P, CA, SA, SPD, GE, GV, Y, n_slot):
             for j in range(nball):
                 for l in range(n):
                     Y[3 + j, l] = 0.5 * (lo[j, l] + hi[j, l])
-            eq.rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, W)
+            eq.rhs(Y, P, CA, SA, SPD, GE, GV, slot, dY, diag, work)
             for j in range(nball):
                 for l in range(n):
                     if dY[nv + 3 + j, l] > 0.0:

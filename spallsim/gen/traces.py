@@ -24,7 +24,7 @@ def _traces(pos, ki: _KernelInputs, k_start, grid_dt):
     slot = np.zeros((n_slot, 3, n), dtype=np.int64)
     diag = np.empty((n_slot, eq.N_DIAG, n))
     dY = np.empty((Y.shape[0], LANES))
-    W = np.empty((eq.N_W, nb_, LANES))
+    work = np.empty((eq.N_W, nb_, LANES))
     for a in range(0, n, LANES):  # the right-hand side works on LANES samples at a time
         k = min(LANES, n - a)
         Yb = np.zeros((Y.shape[0], LANES))
@@ -33,7 +33,7 @@ def _traces(pos, ki: _KernelInputs, k_start, grid_dt):
         sb = np.zeros((n_slot, 3, LANES), dtype=np.int64)
         db = np.empty((n_slot, eq.N_DIAG, LANES))
         update_slots(Yb, ki.CA, ki.SA, ki.GE, sb, True, np.zeros(LANES))
-        eq.rhs(Yb, *ki.kernel(), sb, dY, db, W)
+        eq.rhs(Yb, *ki.kernel(), sb, dY, db, work)
         slot[:, :, a:a + k], diag[:, :, a:a + k] = sb[:, :, :k], db[:, :, :k]
     d_in = np.empty((nb_, n))
     d_out = np.empty((nb_, n))
@@ -44,16 +44,16 @@ def _traces(pos, ki: _KernelInputs, k_start, grid_dt):
     keep = np.ones((2, nb_, n))  # raceway contacts a defect left in place (inner, outer)
     cols = np.arange(n)
     for k in range(n_slot):
-        inside = (slot[k, 2] > 0) & (diag[k, eq.X_EN] > 0) & (diag[k, eq.X_EX] > 0)
-        kind = ki.GE[slot[k, 1][inside], eq.GE_KIND, 0]
+        inside = (slot[k, eq.SLOT_ACTIVE] > 0) & (diag[k, eq.X_EN] > 0) & (diag[k, eq.X_EX] > 0)
+        kind = ki.GE[slot[k, eq.SLOT_ENTRY][inside], eq.GE_KIND, 0]
         outer_side = (kind == eq.KIND_OUTER) | (kind == eq.KIND_BALL_OUT)
-        keep[np.where(outer_side, 1, 0), slot[k, 0][inside], cols[inside]] = 0.0
+        keep[np.where(outer_side, 1, 0), slot[k, eq.SLOT_BALL][inside], cols[inside]] = 0.0
     q = {"q_inner": hz(k_in, d_in) * keep[0], "q_surface": hz(k_out, d_out) * keep[1],
          "q_entry_edge": np.zeros((nb_, n)), "q_exit_edge": np.zeros((nb_, n))}
     for k in range(n_slot):
-        used = slot[k, 2] > 0
-        j, c = slot[k, 0][used], cols[used]
-        kind = ki.GE[slot[k, 1][used], eq.GE_KIND, 0]
+        used = slot[k, eq.SLOT_ACTIVE] > 0
+        j, c = slot[k, eq.SLOT_BALL][used], cols[used]
+        kind = ki.GE[slot[k, eq.SLOT_ENTRY][used], eq.GE_KIND, 0]
         bottom = "q_surface", "q_inner"
         for name, row in (("q_entry_edge", eq.Q_EN), ("q_exit_edge", eq.Q_EX)):
             np.add.at(q[name], (j, c), diag[k, row][used])
