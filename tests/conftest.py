@@ -2,6 +2,7 @@
 
 import functools
 
+import numpy as np
 import pytest
 
 from spallsim.gen import Bearing, Operating, OuterRaceDefect, simulate
@@ -26,6 +27,18 @@ def paper_case(length_mm: float, duration_s: float = 0.03, traces: bool = True):
     """The paper's bearing (a 6205) at 1200 rpm and 1 kN with a 0.25 mm deep outer-race defect."""
     return simulate(Bearing.from_catalog("6205"), OuterRaceDefect(length_mm, 0.25), Operating(1200, 1000),
                     duration_s, FS, traces=traces)
+
+
+def exit_edge_peaks(result):
+    """Per pass with an exit impact: (ball, exit-impact time [s], peak exit-edge force [N] from 0.1 ms before it to
+    0.3 ms after it) of a result with traces."""
+    t, q = result.traces["t"], result.traces["q_exit_edge"]
+    rows = []
+    for _, e in result.events.dropna(subset=["t_exit_impact"]).iterrows():
+        j, t0 = int(e["ball"]), e["t_exit_impact"]
+        rows.append((j, t0, q[j, (t > t0 - 1e-4) & (t < t0 + 3e-4)].max()))
+    balls, times, peaks = (np.array(c) for c in zip(*rows, strict=True)) if rows else (np.array([]),) * 3
+    return balls.astype(int), times, peaks
 
 
 @pytest.fixture(scope="session")

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import exit_edge_peaks
 from scipy.stats import spearmanr
 
 from spallsim.gen import Bearing, Case, Operating, OuterRaceDefect, simulate_batch
@@ -29,13 +30,7 @@ def test_a_bigger_ball_carries_more_and_strikes_the_exit_edge_harder():
     dev = tuple(np.linspace(-1.0, 1.0, b.n_balls)[[4, 0, 8, 2, 6, 1, 7, 3, 5]])  # 2 um spread, no order in j
     r, = simulate_batch([Case(b, OuterRaceDefect(1.0, 0.2), Operating(1797, 500), ball_diameter_deviations_um=dev)],
                         0.6, FS, traces=True)
-    peaks, balls = [], []
-    for _, e in r.events.dropna(subset=["t_exit_impact"]).iterrows():
-        j = int(e["ball"])
-        sel = (r.traces["t"] > e["t_exit_impact"] - 1e-4) & (r.traces["t"] < e["t_exit_impact"] + 3e-4)
-        peaks.append(r.traces["q_exit_edge"][j, sel].max())
-        balls.append(j)
-    peaks, balls = np.asarray(peaks), np.asarray(balls)
+    balls, _, peaks = exit_edge_peaks(r)
     assert len(set(balls.tolist())) == b.n_balls  # every ball passed the defect
     mean_peak = np.array([peaks[balls == j].mean() for j in range(b.n_balls)])
     rho, _ = spearmanr(dev, mean_peak)

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import exit_edge_peaks
 from scipy.stats import spearmanr
 
 from spallsim.gen import Bearing, Case, Operating, OuterRaceDefect, simulate_batch
@@ -50,12 +51,8 @@ def test_passes_under_the_rotating_load_strike_harder():
     rpm, angle = 1797.0, 30.0
     case = Case(B, OuterRaceDefect(1.0, 0.2), Operating(rpm, 300.0, 0.0, 150.0, angle), cage_slip=0.01)
     r, = simulate_batch([case], 0.6, FS, traces=True)
-    peaks, pull = [], []
-    for _, e in r.events.dropna(subset=["t_exit_impact"]).iterrows():
-        j, t0 = int(e["ball"]), e["t_exit_impact"]
-        sel = (r.traces["t"] > t0 - 1e-4) & (r.traces["t"] < t0 + 3e-4)
-        peaks.append(r.traces["q_exit_edge"][j, sel].max())
-        pull.append(math.cos(math.radians(angle + 360.0 * rpm / 60.0 * t0)))
+    _, times, peaks = exit_edge_peaks(r)
+    pull = np.cos(np.radians(angle + 360.0 * rpm / 60.0 * times))
     assert len(peaks) > 40
     rho, _ = spearmanr(pull, peaks)
     assert rho > 0.8

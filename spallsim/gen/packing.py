@@ -47,7 +47,7 @@ def _case_columns(case, t_end: float) -> _CaseColumns:
     p[eq.LOAD_X], p[eq.LOAD_Y] = -op.load_n * math.sin(load_angle), op.load_n * math.cos(load_angle)
     rot_angle = math.radians(op.rotating_load_angle_deg)
     p[eq.ROT_C], p[eq.ROT_S] = op.rotating_load_n * math.cos(rot_angle), op.rotating_load_n * math.sin(rot_angle)
-    p[eq.ROT_RATE] = 2 * math.pi * op.rpm / 60.0
+    p[eq.ROT_RATE] = omega_shaft = 2 * math.pi * op.rpm / 60.0
     p[eq.GRAV] = dyn.gravity_m_s2
     p[eq.OMEGA] = b.cage_speed_rad_s(op.rpm) * (1.0 - case.cage_slip)
     phase = math.radians(case.speed_ripple_phase_deg)
@@ -59,7 +59,6 @@ def _case_columns(case, t_end: float) -> _CaseColumns:
         n = int(math.ceil(t_end / SPEED_TABLE_DT_S)) + 2
         table = np.asarray(case.speed_profile.rpm_at(np.arange(n) * SPEED_TABLE_DT_S)) / op.rpm
         p[eq.SPD_INV_DT] = 1.0 / SPEED_TABLE_DT_S
-    omega_shaft = 2 * math.pi * op.rpm / 60.0
     omega_spin = -2 * math.pi * b.fault_frequencies(op.rpm).bsf_hz * (1.0 - case.cage_slip)
     top = float(np.max(table)) * (1.0 + case.speed_ripple)
     ge, gv, n_slot = defects.entries(case, k_in, k_out, p[eq.OMEGA], omega_shaft, omega_spin, top)
