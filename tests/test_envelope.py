@@ -14,6 +14,7 @@ from spallsim.models.envelope import (
     EnvelopeLineRule,
     EnvelopeRegressor,
     bpfo_score,
+    statistics_db,
 )
 from spallsim.models.spectra import fast_kurtogram, order_spectrum, squared_envelope_spectrum
 
@@ -122,6 +123,22 @@ def test_features_take_rows_of_different_lengths_and_rates():
     F = EnvelopeFeatures().fit(X).transform(X)
     assert F.shape == (2, 21) and np.all(np.isfinite(F))
     assert np.all(F[:, 0] > 10.0)  # the BPFO line at both speeds
+
+
+def test_db_statistics_of_a_sinusoid_and_of_gaussian_noise():
+    """A unit sinusoid: RMS 1/sqrt(2) (-3.01 dB), kurtosis 3/2 (1.76 dB), crest factor sqrt(2) (+3.01 dB); Gaussian
+    noise: kurtosis 3 (4.77 dB). The dB columns are the linear ones' logarithms, row for row."""
+    t = np.arange(48000) / FS
+    X = rows([np.sin(2 * np.pi * 50.0 * t), noise(0)], 1800.0)
+    lin, db = (EnvelopeFeatures(statistics=s).fit(X) for s in ("linear", "db"))
+    assert list(db.get_feature_names_out()[-3:]) == ["rms_db", "kurtosis_db", "crest_factor_db"]
+    a, b = lin.transform(X), db.transform(X)
+    np.testing.assert_allclose(b[0, -3:], [-3.0103, 1.7609, 3.0103], atol=2e-3)
+    assert abs(b[1, -2] - 10 * np.log10(3.0)) < 0.3
+    np.testing.assert_allclose(b[:, -3:], statistics_db(a[:, -3:]), rtol=1e-12)
+    np.testing.assert_array_equal(a[:, :-3], b[:, :-3])  # the lines are untouched
+    with pytest.raises(ValueError, match="statistics"):
+        EnvelopeFeatures(statistics="log").fit(X)
 
 
 def test_bpfo_score_ranks_outer_race_above_noise():

@@ -21,7 +21,7 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 from tqdm.auto import tqdm
 
-from spallsim._validate import check_positive
+from spallsim._validate import check_choice, check_positive
 from spallsim.models import augment as _augment
 from spallsim.models.domain import ROW_COLUMNS, check_domain, check_rows, row_bearing, training_domain
 from spallsim.models.spectra import _as_signal, line_to_background_db, squared_envelope_spectrum
@@ -44,14 +44,31 @@ def _targets(orders: dict, n_harmonics: int) -> list[tuple[str, float, float | N
     return out
 
 
-def _feature_names(n_harmonics: int) -> list[str]:
+#: The time-domain statistics' names by :class:`EnvelopeFeatures`' ``statistics``.
+STATISTICS = {"linear": ("rms", "kurtosis", "crest_factor"), "db": ("rms_db", "kurtosis_db", "crest_factor_db")}
+
+
+def _feature_names(n_harmonics: int, statistics: str = "linear") -> list[str]:
     dummy = {"bpfo": 1.0, "bpfi": 1.0, "bsf": 1.0, "ftf": 1.0}
     names = []
     for name, _, sb in _targets(dummy, n_harmonics):
         names.append(f"{name}_db")
         if sb is not None:
             names.append(f"{name}_sb_db")
-    return [*names, "rms", "kurtosis", "crest_factor"]
+    return [*names, *STATISTICS[statistics]]
+
+
+def statistics_db(stats: np.ndarray) -> np.ndarray:
+    """RMS, kurtosis and crest factor (columns of ``stats``) in dB: 20 log10 RMS [dB re 1 signal unit],
+    10 log10 kurtosis (a ratio of powers: <x^4> over <x^2>^2) and 20 log10 crest factor (of amplitudes) [dB].
+
+    Impacts make kurtosis and crest factor heavy-tailed (a clear fault reads tens, a rig's shaft lines push them
+    below 3): on a log scale, as the line ratios are, a window out of the training range moves a linear model's
+    logit by what its ratio to the range is, not by its difference.
+    """
+    tiny = np.finfo(float).tiny  # an all-zero window: a finite floor, not -inf
+    stats = np.maximum(np.asarray(stats, dtype=float), tiny)
+    return np.column_stack([20.0 * np.log10(stats[:, 0]), 10.0 * np.log10(stats[:, 1]), 20.0 * np.log10(stats[:, 2])])
 
 
 #: Averaged-burst SNR above which the timing rule's length is trusted (one of the regressor's two groups) [-].
@@ -129,6 +146,9 @@ class EnvelopeFeatures(TransformerMixin, BaseEstimator):
         length on the signal (log mm), the averaged burst's SNR, the passes' coherence and the measured cage
         slip. The envelope spectrum says a defect is there; the time between entry and impact says how long it
         is (paper eq. 17), so size models want both.
+    statistics : {"linear", "db"}
+        The time-domain statistics as they are (``rms``, ``kurtosis``, ``crest_factor``) or in dB
+        (``rms_db``, ``kurtosis_db``, ``crest_factor_db``: :func:`statistics_db`).
 
     Notes
     -----
@@ -140,13 +160,13 @@ class EnvelopeFeatures(TransformerMixin, BaseEstimator):
     - ``bsf2_h{h}_db`` and ``bsf2_h{h}_sb_db`` (at h 2 BSF +- FTF);
     - ``ftf_h{h}_db``;
 
-    then ``rms`` [signal unit], ``kurtosis`` and ``crest_factor``. Noise reads a few dB (a maximum over a
-    few bins against a median); a fault line tens of dB.
+    then ``rms`` [signal unit], ``kurtosis`` and ``crest_factor`` [-] (or their dB, ``statistics="db"``). Noise
+    reads a few dB (a maximum over a few bins against a median); a fault line tens of dB.
     """
 
     def __init__(self, band_hz: tuple[float, float] | None = None, n_levels: int = 6, n_harmonics: int = 3,
                  tolerance: float = 0.02, background: float = 0.10, progress: bool = False,
-                 timing: bool = False) -> None:
+                 timing: bool = False, statistics: str = "linear") -> None:
         self.band_hz = band_hz
         self.n_levels = n_levels
         self.n_harmonics = n_harmonics
@@ -154,9 +174,11 @@ class EnvelopeFeatures(TransformerMixin, BaseEstimator):
         self.background = background
         self.progress = progress
         self.timing = timing
+        self.statistics = statistics
 
     def fit(self, X: pd.DataFrame, y: npt.ArrayLike | None = None) -> Self:
         """Check the columns and record the feature names; the features need no training. Returns self."""
+        check_choice("statistics", self.statistics, STATISTICS)
         check_rows(X, ROW_COLUMNS, type(self).__name__)
         self.feature_names_out_ = self.get_feature_names_out()
         self.n_features_out_ = self.feature_names_out_.size
@@ -172,11 +194,18 @@ class EnvelopeFeatures(TransformerMixin, BaseEstimator):
                               disable=not self.progress)]
         if not rows:
             return np.empty((0, len(self.feature_names_out_)))
-        return np.hstack([np.vstack(rows), timing_features(X)]) if self.timing else np.vstack(rows)
+        out = np.vstack(rows)
+        if self._statistics() == "db":
+            out[:, -3:] = statistics_db(out[:, -3:])
+        return np.hstack([out, timing_features(X)]) if self.timing else out
 
     def get_feature_names_out(self, input_features: npt.ArrayLike | None = None) -> np.ndarray:
         """Names of the output columns."""
-        return np.array(_feature_names(self.n_harmonics) + list(TIMING_FEATURES if self.timing else ()), dtype=object)
+        names = _feature_names(self.n_harmonics, self._statistics()) + list(TIMING_FEATURES if self.timing else ())
+        return np.array(names, dtype=object)
+
+    def _statistics(self) -> str:
+        return getattr(self, "statistics", "linear")  # models saved before it existed had linear statistics
 
 
 def bpfo_score(X: pd.DataFrame, band_hz: tuple[float, float] | None = None, n_levels: int = 6,
@@ -211,9 +240,9 @@ def bpfo_score(X: pd.DataFrame, band_hz: tuple[float, float] | None = None, n_le
 # Estimators
 # --------------------------------------------------------------------------------------------------------------
 
-def _features(est) -> EnvelopeFeatures:
+def _features(est, statistics: str = "linear") -> EnvelopeFeatures:
     return EnvelopeFeatures(band_hz=est.band_hz, n_levels=est.n_levels, n_harmonics=est.n_harmonics,
-                            progress=est.progress, timing=getattr(est, "timing", False))
+                            progress=est.progress, timing=getattr(est, "timing", False), statistics=statistics)
 
 
 class EnvelopeClassifier(ClassifierMixin, BaseEstimator):
@@ -225,7 +254,8 @@ class EnvelopeClassifier(ClassifierMixin, BaseEstimator):
         As in :class:`EnvelopeFeatures`.
     classifier : sklearn classifier, optional
         Final estimator (cloned); None: multinomial logistic regression (C = 1), which suits line ratios in dB
-        (a line is present or not, roughly linearly in dB) and the small corpora of a baseline.
+        (a line is present or not, roughly linearly in dB) and the small corpora of a baseline. The time-domain
+        statistics enter in dB too (:func:`statistics_db`).
     augment : bool or dict
         Training-time augmentation that a real sensor would explain (:mod:`spallsim.models.augment`: a random
         gain, band-limited noise, a time stretch within the cage-slip range and a random band-pass): the model
@@ -248,7 +278,7 @@ class EnvelopeClassifier(ClassifierMixin, BaseEstimator):
         settings = _augment.settings(self.augment)
         check_rows(X, ROW_COLUMNS, type(self).__name__)
         clf = LogisticRegression(C=1.0, max_iter=2000) if self.classifier is None else clone(self.classifier)
-        self.pipeline_ = Pipeline([("features", _features(self)), ("scale", StandardScaler()), ("model", clf)])
+        self.pipeline_ = Pipeline([("features", _features(self, "db")), ("scale", StandardScaler()), ("model", clf)])
         self.pipeline_.fit(*_augment.with_copies(X, y, settings))
         self.pipeline_.set_params(features__progress=False)  # the bar is for fitting; predictions stay quiet
         self.classes_ = self.pipeline_.classes_
