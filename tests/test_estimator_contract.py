@@ -34,6 +34,7 @@ from spallsim.models.envelope import (  # noqa: E402
     EnvelopeRegressor,
 )
 from spallsim.models.event_detector import EventDetector  # noqa: E402
+from spallsim.models.pass_size import PassSizeRegressor  # noqa: E402
 from spallsim.models.timing_rule import TimingRuleEstimator  # noqa: E402
 
 FS = 48000.0
@@ -66,6 +67,8 @@ ESTIMATORS = {
     "TimingRuleEstimator": (lambda: TimingRuleEstimator(), "length"),
     "TimingRuleEstimator-engine": (lambda: TimingRuleEstimator(correction="engine", impact_snr=2.0), "length"),
     "EventDetector": (lambda: EventDetector(n_estimators=20, n_subsets=1), "events"),
+    "PassSizeRegressor": (lambda: PassSizeRegressor(EventDetector(n_estimators=20, n_subsets=1), n_folds=3,
+                                                    n_estimators=20), "length"),
     "CNNClassifier": (lambda: _cnn("CNNClassifier"), "fault"),
     "CNNRegressor": (lambda: _cnn("CNNRegressor"), "length"),
 }
@@ -113,13 +116,15 @@ def _window_events(kind: str, seed: int, duration_s: float = 0.25) -> list[dict]
 
 
 def corpus_rows(n: int = 12, seed: int = 0) -> pd.DataFrame:
-    """``n`` rows of the 6205 in the shard schema, healthy and outer race alternating, with their labels."""
+    """``n`` rows of the 6205 in the shard schema, healthy and outer race alternating, with their labels and
+    events."""
     faults = ["healthy" if i % 2 == 0 else "outer_race" for i in range(n)]
     lengths = np.round(np.random.default_rng(seed).uniform(0.5, 2.5, n), 3)
     return pd.DataFrame([dict(sample_id=seed * 1000 + i, signal=_window(f, seed * 1000 + i), fs_hz=FS, rpm=RPM,
                               load_n=1000.0, n_balls=B6205.n_balls, ball_diameter_mm=B6205.ball_diameter_mm,
                               pitch_diameter_mm=B6205.pitch_diameter_mm, contact_angle_deg=B6205.contact_angle_deg,
-                              fault=f, defect_length_mm=float(L), defect_depth_mm=0.25)
+                              fault=f, defect_length_mm=float(L), defect_depth_mm=0.25,
+                              events=_window_events(f, seed * 1000 + i))
                          for i, (f, L) in enumerate(zip(faults, lengths, strict=True))])
 
 

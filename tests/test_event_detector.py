@@ -189,3 +189,41 @@ def test_truth_times_reads_records_and_mappings():
     np.testing.assert_array_equal(exit_, [0.0005])
     entry, exit_ = truth_times({"t_entry": [0.02, 0.01], "t_exit_impact": []})
     np.testing.assert_array_equal(entry, [0.01, 0.02]) and np.testing.assert_array_equal(exit_, [])
+
+
+def test_a_fit_on_defects_only_times_the_passes_and_reports_every_window(synthetic_fit):
+    # a size corpus holds no healthy window: no defect probability is learnt, the timing is
+    X, y = _rows([(4000 + i, float(s), True) for i, s in zip(range(16), np.tile([0, 10, 20], 6), strict=False)])
+    est = EventDetector(**SMALL).fit(X, y, defects_only=True)
+    assert est.classifier_ is None
+    held, truth = _rows([(1000 + i, 10.0, True) for i in range(4)])
+    s = _scores(est.predict(held), truth)
+    assert s["recall"] >= 0.9 and s["median_ms"] <= 0.05, s
+    assert (est.transform(held)["p_defect"] == 1.0).all()
+    mixed_X, mixed_y = _rows([(1, 10.0, True), (2, 10.0, False)])
+    with pytest.raises(ValueError, match="defects_only=True needs every training window to hold events; got 1 "
+                                         "with and 1 without"):
+        EventDetector(**SMALL).fit(mixed_X, mixed_y, defects_only=True)
+
+
+def test_fit_is_training_averages_then_fit_averages(synthetic_fit):
+    X, y = _rows([(i, float(s), i % 4 != 0) for i, s in zip(range(48), np.tile([0, 5, 10, 20], 12), strict=True)])
+    est = EventDetector(**SMALL)
+    averages = est.training_averages(X, y)
+    assert averages.features.shape[0] == averages.row.size == averages.t_i_s.size
+    assert averages.full.sum() == len(X)  # one full average per row, SMALL's n_subsets subsets beside it
+    assert set(np.bincount(averages.row)) == {1 + SMALL["n_subsets"]}
+    held, _ = _rows([(5000 + i, 10.0, True) for i in range(3)])
+    pd.testing.assert_frame_equal(est.fit_averages(averages).transform(held), synthetic_fit.transform(held))
+    # a fold of rows keeps their averages only
+    fold = averages.rows(np.arange(10))
+    assert set(fold.row) == set(range(10)) and fold.features.shape[0] == 10 * (1 + SMALL["n_subsets"])
+
+
+def test_transform_reads_the_timing_rule_on_the_average(synthetic_fit):
+    X, y = _rows([(3000, 20.0, True)])
+    info = synthetic_fit.transform(X).iloc[0]
+    true_t_i = y[0]["t_exit_impact"][0] - y[0]["t_entry"][0]
+    # the synthetic impact is a sharp onset, so the rule's burst onset lands on it (as no engine burst does)
+    assert abs(info["t_i_rule_s"] - true_t_i) < 0.1e-3
+    assert info["burst_snr"] > 5

@@ -6,8 +6,9 @@ signal, its rate, the speed, the load, the bearing), never the labels, the clean
 
 The baselines (:data:`BASELINES`): ``envelope`` (:class:`~spallsim.models.envelope.EnvelopeClassifier` /
 ``EnvelopeRegressor``), ``cnn`` (:class:`~spallsim.models.cnn.CNNClassifier` / ``CNNRegressor``), ``timing``
-(the timing rule, :class:`~spallsim.models.TimingRuleEstimator`, for lengths and event times), for event times the
-learnt per-pass ``passes`` detector (:class:`~spallsim.models.EventDetector`), for fault types the
+(the timing rule, :class:`~spallsim.models.TimingRuleEstimator`, for lengths and event times), ``passes``: for event
+times the learnt per-pass detector (:class:`~spallsim.models.EventDetector`), for lengths the corrected timing rule
+on its T_i (:class:`~spallsim.models.PassSizeRegressor`), for fault types the
 training-free ``lines`` rule (:class:`~spallsim.models.envelope.EnvelopeLineRule`: the highest fault line over its
 background) and, on real data, the training-free ``bpfo`` line ratio (:func:`~spallsim.models.envelope.bpfo_score`),
 each with its defaults and seed 0. A baseline whose module does not import is reported as missing, never a crash.
@@ -149,6 +150,10 @@ def make_baseline(name: str, task: str | Task) -> Any:
 
         TimingRuleEstimator.detect  # noqa: B018  (an AttributeError here, not mid-run, if the API changed)
         return TimingEventDetector()
+    if name == "passes" and task.name == "size":
+        from spallsim.models.pass_size import PassSizeRegressor
+
+        return FallbackRegressor(PassSizeRegressor(random_state=0))
     if name == "passes":
         from spallsim.models.event_detector import EventDetector
 

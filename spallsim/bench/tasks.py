@@ -45,7 +45,7 @@ PREDICTION_COLUMNS = {
 
 #: Baselines per task, in leaderboard order.
 BASELINES = {"detect": ("envelope", "cnn"), "fault-type": ("envelope", "cnn", "lines"),
-             "size": ("envelope", "cnn", "timing"), "events": ("timing", "passes"),
+             "size": ("envelope", "cnn", "timing", "passes"), "events": ("timing", "passes"),
              "sim2real": ("envelope", "cnn", "bpfo"), "sim2real-type": ("envelope", "cnn", "lines")}
 
 

@@ -17,11 +17,12 @@ from spallsim.models.timing import (
     floor_length_mm,
 )
 
-# estimators needing the optional extras, by module: scikit-learn (envelope, timing_rule, event_detector),
-# torch (cnn)
+# estimators needing the optional extras, by module: scikit-learn (envelope, timing_rule, event_detector,
+# pass_size), torch (cnn)
 _LAZY = {"EnvelopeClassifier": "envelope", "EnvelopeFeatures": "envelope", "EnvelopeRegressor": "envelope",
          "EnvelopeLineRule": "envelope", "bpfo_score": "envelope", "TimingRuleEstimator": "timing_rule",
-         "EventDetector": "event_detector", "CNNClassifier": "cnn", "CNNRegressor": "cnn", "Preprocessing": "cnn"}
+         "EventDetector": "event_detector", "PassSizeRegressor": "pass_size", "CNNClassifier": "cnn",
+         "CNNRegressor": "cnn", "Preprocessing": "cnn"}
 
 __all__ = [*_LAZY, "Kurtogram", "break_length_mm", "corrected_length_mm", "defect_length_from_events",
            "detect_pass_timing", "eq17_length_mm", "fast_kurtogram", "floor_length_mm", "load", "order_spectrum",

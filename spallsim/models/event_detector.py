@@ -94,6 +94,45 @@ class PassTemplate:
     n_complete: int
 
 
+@dataclass(frozen=True)
+class TrainingAverages:
+    """The averaged passes :meth:`EventDetector.fit` learns from (:meth:`EventDetector.training_averages`), one
+    entry per average.
+
+    Attributes
+    ----------
+    features : ndarray, shape (n, k)
+        :func:`template_features` of each average.
+    faulty : ndarray of bool
+        Whether its row's ground truth holds events.
+    entry_correction_s, t_i_s : ndarray
+        Its true entry correction and entry-to-exit-impact time [s]; NaN where the truth holds no such pass.
+    row : ndarray of int
+        Position of its row in the training X.
+    full : ndarray of bool
+        The average of all the row's passes (False: of a random subset).
+    pass_rate_hz : ndarray
+        Measured pass rate of its row [Hz].
+    fs_hz : float
+        Sampling rate of the rows [Hz].
+    """
+
+    features: np.ndarray
+    faulty: np.ndarray
+    entry_correction_s: np.ndarray
+    t_i_s: np.ndarray
+    row: np.ndarray
+    full: np.ndarray
+    pass_rate_hz: np.ndarray
+    fs_hz: float
+
+    def rows(self, keep: npt.ArrayLike) -> TrainingAverages:
+        """The averages of the rows whose positions ``keep`` holds (a fold of a cross-validation)."""
+        m = np.isin(self.row, np.asarray(keep))
+        return TrainingAverages(self.features[m], self.faulty[m], self.entry_correction_s[m], self.t_i_s[m],
+                                self.row[m], self.full[m], self.pass_rate_hz[m], self.fs_hz)
+
+
 def pass_template(signal: npt.ArrayLike, fs_hz: float, bpfo_hz: float, max_slip: float = 0.05,
                   edges: bool = True) -> PassTemplate | None:
     """Find, align and average the ball passes of one window.
@@ -219,6 +258,30 @@ def template_features(template: PassTemplate, rpm: float, window_ms: tuple[float
 
 #: Zero crossings of the low-frequency response after the entry that :func:`template_features` lists.
 N_CROSSINGS = 6
+# where template_features puts the timing rule's T_i [ms], log(1 + burst SNR) and the coherence: from the row's end
+_READINGS_AT = {"t_i_rule_s": -(N_CROSSINGS + 4), "burst_snr": -(N_CROSSINGS + 3), "coherence": -(N_CROSSINGS + 2)}
+
+
+def template_readings(features: np.ndarray) -> dict[str, np.ndarray]:
+    """The timing rule's reading of averaged passes and their coherence, from their :func:`template_features`.
+
+    Parameters
+    ----------
+    features : ndarray, shape (n, k) or (k,)
+
+    Returns
+    -------
+    dict of ndarray
+        ``t_i_rule_s``: the entry-to-exit-impact time as :func:`~spallsim.models.timing.time_pass` finds it on
+        the average [s] (the burst's onset at the sensor: the ``signal`` basis of
+        :func:`~spallsim.models.timing.corrected_length_mm`); ``burst_snr``: the averaged burst's amplitude over
+        its noise [-]; ``coherence`` [-] (:class:`PassTemplate`).
+    """
+    F = np.atleast_2d(features)
+    return {"t_i_rule_s": 1e-3 * F[:, _READINGS_AT["t_i_rule_s"]],
+            "burst_snr": np.expm1(F[:, _READINGS_AT["burst_snr"]]), "coherence": F[:, _READINGS_AT["coherence"]]}
+
+
 _ONSET_SEARCH_S = 3e-3  # the entry is sought this long before the strongest low-frequency swing [s]
 
 
@@ -364,7 +427,7 @@ class EventDetector(BaseEstimator):
         lo, hi = self.window_ms
         return template_features(t, rpm, (float(lo), float(hi)))
 
-    def fit(self, X: pd.DataFrame, y: Sequence[Any] | pd.Series | np.ndarray) -> Self:
+    def fit(self, X: pd.DataFrame, y: Sequence[Any] | pd.Series | np.ndarray, *, defects_only: bool = False) -> Self:
         """Learn the defect probability, the entry correction and T_i from the rows' ground-truth events.
 
         Parameters
@@ -374,6 +437,9 @@ class EventDetector(BaseEstimator):
         y : sequence
             Per row its events: the corpus's ``events`` records (``t_entry``, ``t_exit_impact`` [s]), or a mapping
             of the two lists; empty for a healthy window.
+        defects_only : bool
+            Every training window holds a defect (a size corpus): no defect probability is learnt and every window
+            with passes counts as defective (``p_defect`` 1). Without it, healthy windows are required.
 
         Returns
         -------
@@ -391,26 +457,69 @@ class EventDetector(BaseEstimator):
         if len(rates) != 1:
             raise ValueError(f"X holds windows at {len(rates)} sampling rates ({', '.join(f'{f:g}' for f in rates)} "
                              "Hz); EventDetector learns one rate's pass waveform: fit one per rate")
+        return self.fit_averages(self.training_averages(X, y), defects_only=defects_only)
+
+    def training_averages(self, X: pd.DataFrame, y: Sequence[Any] | pd.Series | np.ndarray) -> TrainingAverages:
+        """The averaged passes :meth:`fit` learns from, with their ground truth: per row its full average and
+        ``n_subsets`` averages of random subsets of its passes (rows with fewer than two passes give none).
+
+        Parameters
+        ----------
+        X, y
+            As :meth:`fit`.
+
+        Returns
+        -------
+        TrainingAverages
+        """
+        self._check_params()
+        check_rows(X, REQUIRED_COLUMNS, "EventDetector")
+        if y is None:
+            raise ValueError("y=None: EventDetector learns from the ground-truth events; pass the corpus's events")
+        y = list(y)
+        if len(y) != len(X):
+            raise ValueError(f"y holds {len(y)} windows' events and X {len(X)} rows; give one entry per row")
+        rates = sorted({float(f) for f in X["fs_hz"]})
+        if len(rates) != 1:
+            raise ValueError(f"X holds windows at {len(rates)} sampling rates ({', '.join(f'{f:g}' for f in rates)} "
+                             "Hz); EventDetector learns one rate's pass waveform: fit one per rate")
         rng = np.random.default_rng(self.random_state)
-        feats, faulty, corr, t_i = [], [], [], []
-        for r, events in zip(X.itertuples(index=False), y, strict=True):
+        cols: dict[str, list] = {k: [] for k in ("features", "faulty", "entry_correction_s", "t_i_s", "row", "full",
+                                                 "pass_rate_hz")}
+        for i, (r, events) in enumerate(zip(X.itertuples(index=False), y, strict=True)):
             t_entry, t_exit = truth_times(events)
             full = self._template(r)
             if full is None:
                 continue
             variants = [full, *(_subset(r, full, float(self.subset_fraction), rng) for _ in range(int(self.n_subsets)))]
-            for t in variants:
+            for k, t in enumerate(variants):
                 f, t_en = self._features(t, float(r.rpm))
                 c, ti = _window_truth(t_entry, t_exit, t.origins_s, t_en, 1.0 / t.pass_rate_hz)
-                feats.append(f)
-                faulty.append(bool(t_entry.size or t_exit.size))
-                corr.append(c)
-                t_i.append(ti)
-        F, faulty_a = np.asarray(feats), np.asarray(faulty)
-        if F.size == 0 or faulty_a.all() or not faulty_a.any():
-            raise ValueError("EventDetector needs training windows with and without events (healthy ones); got "
-                             f"{int(faulty_a.sum())} with and {int((~faulty_a).sum())} without")
-        corr_a, t_i_a = np.asarray(corr), np.asarray(t_i)
+                for key, v in zip(cols, (f, bool(t_entry.size or t_exit.size), c, ti, i, k == 0, t.pass_rate_hz),
+                                  strict=True):
+                    cols[key].append(v)
+        arrays = {k: np.asarray(v, dtype=float if k in ("entry_correction_s", "t_i_s", "pass_rate_hz") else None)
+                  for k, v in cols.items()}
+        return TrainingAverages(**arrays, fs_hz=rates[0])
+
+    def fit_averages(self, averages: TrainingAverages, defects_only: bool = False) -> Self:
+        """Fit the models on :meth:`training_averages` (or a :meth:`TrainingAverages.rows` selection of them).
+
+        Parameters
+        ----------
+        averages : TrainingAverages
+        defects_only : bool
+            As :meth:`fit`.
+
+        Returns
+        -------
+        EventDetector
+            self.
+        """
+        self._check_params()
+        F, faulty_a = averages.features, averages.faulty.astype(bool)
+        _check_training_windows(faulty_a, averages.row, defects_only)
+        corr_a, t_i_a = averages.entry_correction_s, averages.t_i_s
         for name, target in (("entry", corr_a), ("entry-to-exit-impact", t_i_a)):
             if not np.isfinite(target[faulty_a]).any():
                 raise ValueError(f"no training window's {name} time could be matched to its passes; the events must "
@@ -418,18 +527,23 @@ class EventDetector(BaseEstimator):
         seed = int(self.random_state)
         trees = dict(n_estimators=int(self.n_estimators), min_samples_leaf=int(self.min_samples_leaf),
                      random_state=seed, n_jobs=1)
-        self.classifier_ = ExtraTreesClassifier(**trees).fit(F, faulty_a)
+        self.classifier_ = None if defects_only else ExtraTreesClassifier(**trees).fit(F, faulty_a)
         ok = faulty_a & np.isfinite(corr_a)
         self.entry_model_ = ExtraTreesRegressor(**trees).fit(F[ok], 1e3 * corr_a[ok])
         ok = faulty_a & np.isfinite(t_i_a)
         self.t_i_model_ = ExtraTreesRegressor(**trees).fit(F[ok], np.log(1e3 * np.maximum(t_i_a[ok], 0.0)
                                                                           + _T_I_FLOOR_MS))
         self.n_training_averages_ = int(F.shape[0])
-        self.fs_hz_ = rates[0]
+        self.fs_hz_ = averages.fs_hz
         return self
 
+    def predict_t_i(self, features: np.ndarray) -> np.ndarray:
+        """The learnt entry-to-exit-impact time T_i [s] of averages' :func:`template_features` rows."""
+        check_is_fitted(self, "t_i_model_")
+        return 1e-3 * np.maximum(np.exp(self.t_i_model_.predict(np.atleast_2d(features))) - _T_I_FLOOR_MS, 0.0)
+
     def _check(self, X: pd.DataFrame) -> None:
-        check_is_fitted(self, "classifier_")
+        check_is_fitted(self, "t_i_model_")
         check_rows(X, REQUIRED_COLUMNS, "EventDetector")
         bad = ~np.isclose(X["fs_hz"].to_numpy(float), self.fs_hz_, rtol=1e-6)
         if bad.any():
@@ -439,7 +553,8 @@ class EventDetector(BaseEstimator):
 
     def transform(self, X: pd.DataFrame) -> pd.DataFrame:
         """Per row: ``p_defect`` [-], ``t_i_s`` and ``entry_offset_s`` (entry within the pass window) [s],
-        ``pass_rate_hz`` [Hz], ``n_passes`` (reported passes, edges included), ``coherence`` [-]; NaN and 0
+        ``pass_rate_hz`` [Hz], ``n_passes`` (reported passes, edges included), ``coherence`` [-], and the timing
+        rule's reading of the average (:func:`template_readings`): ``t_i_rule_s`` [s] and ``burst_snr`` [-]; NaN and 0
         where the window holds too few passes."""
         self._check(X)
         return pd.DataFrame(self._windows(X)[0], index=X.index)
@@ -460,6 +575,10 @@ class EventDetector(BaseEstimator):
             rows.append(out)
         return pd.DataFrame(rows, index=X.index, columns=list(EVENT_COLUMNS))
 
+    def _p_defect(self, F: np.ndarray) -> np.ndarray:
+        """The defect probability of feature rows; 1 where the detector was fitted on defects only."""
+        return np.ones(len(F)) if self.classifier_ is None else probability_true(self.classifier_, F)
+
     def _windows(self, X: pd.DataFrame) -> tuple[list[dict[str, Any]], list[np.ndarray]]:
         """Per row the quantities of :meth:`transform` and the pass origins [s]; the models predict all rows at
         once (a tree ensemble's per-call overhead dwarfs one row's work)."""
@@ -470,26 +589,48 @@ class EventDetector(BaseEstimator):
             t = self._template(r)
             if t is None:
                 infos.append({"p_defect": 0.0, "t_i_s": math.nan, "entry_offset_s": math.nan,
-                              "pass_rate_hz": math.nan, "n_passes": 0, "coherence": math.nan})
+                              "pass_rate_hz": math.nan, "n_passes": 0, "coherence": math.nan,
+                              "t_i_rule_s": math.nan, "burst_snr": math.nan})
                 origins.append(np.empty(0))
                 continue
             f, t_en = self._features(t, float(r.rpm))
             feats.append(f)
             t_ens.append(t_en)
             where.append(i)
+            rule = template_readings(f)
             infos.append({"p_defect": 0.0, "t_i_s": math.nan, "entry_offset_s": math.nan,
                           "pass_rate_hz": t.pass_rate_hz, "n_passes": int(t.origins_s.size),
-                          "coherence": t.coherence})
+                          "coherence": t.coherence, "t_i_rule_s": float(rule["t_i_rule_s"][0]),
+                          "burst_snr": float(rule["burst_snr"][0])})
             origins.append(t.origins_s)
         if feats:
             F = np.asarray(feats)
-            classes = list(self.classifier_.classes_)
-            p = self.classifier_.predict_proba(F)[:, classes.index(True)] if True in classes else np.zeros(len(F))
+            p = self._p_defect(F)
             entry = np.asarray(t_ens) + 1e-3 * self.entry_model_.predict(F)
-            t_i = 1e-3 * np.maximum(np.exp(self.t_i_model_.predict(F)) - _T_I_FLOOR_MS, 0.0)
+            t_i = self.predict_t_i(F)
             for k, i in enumerate(where):
                 infos[i].update(p_defect=float(p[k]), t_i_s=float(t_i[k]), entry_offset_s=float(entry[k]))
         return infos, origins
+
+
+def probability_true(classifier: Any, F: np.ndarray) -> np.ndarray:
+    """A fitted binary classifier's probability of the class True per row [-]; 0 where it was shown only False
+    (and 1 where only True)."""
+    classes = list(classifier.classes_)
+    return classifier.predict_proba(F)[:, classes.index(True)] if True in classes else np.zeros(len(F))
+
+
+def _check_training_windows(faulty: np.ndarray, row: np.ndarray, defects_only: bool) -> None:
+    """Refuse, in one line, a training set the defect probability cannot be learnt from (or, ``defects_only``, one
+    that holds healthy windows it would ignore); ``faulty`` and ``row`` per average, the counts per window."""
+    n_with, n_without = np.unique(row[faulty]).size, np.unique(row[~faulty]).size
+    if defects_only and (n_without or not n_with):
+        raise ValueError(f"defects_only=True needs every training window to hold events; got {n_with} with and "
+                         f"{n_without} without")
+    if not defects_only and not (n_with and n_without):
+        raise ValueError("EventDetector needs training windows with and without events (healthy ones); got "
+                         f"{n_with} with and {n_without} without (fit(..., defects_only=True) for a corpus of "
+                         "defects only)")
 
 
 def _subset(r, full: PassTemplate, fraction: float, rng: np.random.Generator) -> PassTemplate:
