@@ -146,23 +146,7 @@ class PassSizeRegressor(RegressorMixin, BaseEstimator):
         blocks = _length_blocks(y, int(self.n_folds))
         if blocks.max() < 1:
             return None
-        full = averages.full.astype(bool)
-        rows = averages.row[full]
-        learnt = np.full(len(X), np.nan)
-        for b in range(blocks.max() + 1):
-            held = np.flatnonzero(blocks == b)
-            train = averages.rows(np.flatnonzero(blocks != b))
-            if not np.isfinite(train.t_i_s).any():
-                continue
-            det = clone(self.detector_).fit_averages(train, defects_only=True)
-            at = np.isin(rows, held)
-            learnt[rows[at]] = det.predict_t_i(averages.features[full][at])
-        timing = pd.DataFrame(np.nan, index=X.index, columns=["t_i_s", "t_i_rule_s", "burst_snr", "coherence",
-                                                              "pass_rate_hz"])
-        timing["t_i_s"] = learnt
-        for k, v in template_readings(averages.features[full]).items():
-            timing.iloc[rows, timing.columns.get_loc(k)] = v
-        timing.iloc[rows, timing.columns.get_loc("pass_rate_hz")] = averages.pass_rate_hz[full]
+        timing = self._out_of_fold_timing(averages, blocks, X.index)
         est = self._estimates(X, timing)
         err_learnt, err_rule = np.abs(est[:, 0] - y), np.abs(est[:, 1] - y)
         ok = _rule_longer(est) & (err_learnt != err_rule)
@@ -173,6 +157,23 @@ class PassSizeRegressor(RegressorMixin, BaseEstimator):
                                     random_state=int(self.random_state), n_jobs=1)
         return gate.fit(self._gate_features(X, timing, est)[ok], target,
                         sample_weight=np.abs(err_rule[ok] - err_learnt[ok]))
+
+    def _out_of_fold_timing(self, averages: TrainingAverages, blocks: np.ndarray, index: pd.Index) -> pd.DataFrame:
+        """Per training row, what :meth:`EventDetector.transform` would give with the row's block of lengths held
+        out of the detector's fit: the learnt ``t_i_s``, and the rule's reading of its full average (no fit)."""
+        full = averages.full.astype(bool)
+        rows, features = averages.row[full], averages.features[full]
+        timing = pd.DataFrame(np.nan, index=index, columns=["t_i_s", "t_i_rule_s", "burst_snr", "coherence",
+                                                            "pass_rate_hz"])
+        for b in range(blocks.max() + 1):
+            train = averages.rows(np.flatnonzero(blocks != b))
+            if np.isfinite(train.t_i_s).any():
+                at = np.isin(rows, np.flatnonzero(blocks == b))
+                det = clone(self.detector_).fit_averages(train, defects_only=True)
+                timing.iloc[rows[at], 0] = det.predict_t_i(features[at])
+        for k, v in {**template_readings(features), "pass_rate_hz": averages.pass_rate_hz[full]}.items():
+            timing.iloc[rows, timing.columns.get_loc(k)] = v
+        return timing
 
     def _estimates(self, X: pd.DataFrame, timing: pd.DataFrame) -> np.ndarray:
         """Per row the learnt and the rule's length [mm], columns 0 and 1 (eq. 17 with the engine's impact
@@ -189,6 +190,8 @@ class PassSizeRegressor(RegressorMixin, BaseEstimator):
 
     @staticmethod
     def _gate_features(X: pd.DataFrame, timing: pd.DataFrame, est: np.ndarray) -> np.ndarray:
+        """What the gate reads per row: log rule / learnt length, log learnt length, log(1 + burst SNR), the
+        passes' coherence and the speed [1000 rev/min]."""
         learnt, rule = (np.log(np.maximum(np.nan_to_num(e, nan=1e-3), 1e-3)) for e in est.T)
         return np.column_stack([rule - learnt, learnt, np.log1p(timing["burst_snr"].to_numpy(float)),
                                 timing["coherence"].to_numpy(float), X["rpm"].to_numpy(float) / 1000.0])
