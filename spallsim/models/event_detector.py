@@ -446,17 +446,7 @@ class EventDetector(BaseEstimator):
         EventDetector
             self.
         """
-        self._check_params()
-        check_rows(X, REQUIRED_COLUMNS, "EventDetector")
-        if y is None:
-            raise ValueError("y=None: EventDetector learns from the ground-truth events; pass the corpus's events")
-        y = list(y)
-        if len(y) != len(X):
-            raise ValueError(f"y holds {len(y)} windows' events and X {len(X)} rows; give one entry per row")
-        rates = sorted({float(f) for f in X["fs_hz"]})
-        if len(rates) != 1:
-            raise ValueError(f"X holds windows at {len(rates)} sampling rates ({', '.join(f'{f:g}' for f in rates)} "
-                             "Hz); EventDetector learns one rate's pass waveform: fit one per rate")
+        # training_averages checks the parameters, the rows and y before any work
         return self.fit_averages(self.training_averages(X, y), defects_only=defects_only)
 
     def training_averages(self, X: pd.DataFrame, y: Sequence[Any] | pd.Series | np.ndarray) -> TrainingAverages:
