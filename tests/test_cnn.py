@@ -105,6 +105,27 @@ def test_a_running_median_background_leaves_only_the_lines():
     assert f[peak - 1:peak + 2].max() > 1.0
 
 
+def test_log_grid_shifts_a_slipping_comb_of_harmonics_by_one_amount():
+    """On the logarithmic grid a cage slip e moves BPFO's first three harmonics by the same ln(1/(1-e)) / log_step
+    cells (4 for 2 % at 0.5 % cells), where on the linear grid harmonic k moves k times as far. 4 s windows and a
+    0.01-order linear grid, so that neither the SES bins (0.01 orders) nor the grid is coarser than a cell at BPFO."""
+    rpm, bpfo = 1500.0, B6205.fault_frequencies(1000.0).orders()["bpfo"]
+    grid = dict(background_orders=1.0, order_resolution=0.01)
+    log = Preprocessing("envelope", 24000.0, 96000, log_step=0.005, **grid)
+    edges = log.log_edges
+    assert edges[0] == pytest.approx(0.25) and edges[-1] >= 20.0 > edges[-2]
+    assert np.allclose(np.diff(np.log(edges)), 0.005) and log.n_inputs == edges.size - 1 == log.orders.size
+
+    def peaks(prep, slip):
+        f, o = prep.features([bursts(bpfo * (1 - slip) * rpm / 60, 4.0, 24000.0)], 24000.0, rpm)[0], prep.orders
+        return np.array([np.argmax(np.where(np.abs(o / (k * bpfo) - 1) < 0.04, f, -np.inf)) for k in (1, 2, 3)])
+
+    shift = peaks(log, 0.0) - peaks(log, 0.02)
+    assert np.all(np.abs(shift - np.log(1 / 0.98) / 0.005) <= 1), shift
+    linear = Preprocessing("envelope", 24000.0, 96000, **grid)
+    assert np.all(np.abs(peaks(linear, 0.0) - peaks(linear, 0.02) - 0.02 * bpfo * np.arange(1, 4) / 0.01) <= 1)
+
+
 def test_raw_representation_is_resampled_cut_and_standardised():
     prep = Preprocessing("raw", fs_hz=12000.0, n_samples=3000)
     x = 5 + 2 * np.random.default_rng(0).normal(size=15000)  # 0.3125 s at 48 kHz: 3750 at 12 kHz
@@ -288,9 +309,11 @@ def test_torch_windows_refuse_a_class_outside_the_given_ones(quick_corpus):
     assert TorchWindows(quick_corpus, "train", label="fault").classes == ["healthy", "outer_race"]
 
 
-def test_a_model_saved_before_the_running_median_keeps_the_windows_median(classifier):
+def test_a_model_saved_before_the_running_median_and_the_log_grid_keeps_both(classifier):
     config, arrays = classifier.to_state()
-    del config["params"]["background_orders"], config["preprocessing"]["background_orders"]
+    for key in ("background_orders", "log_step"):
+        del config["params"][key], config["preprocessing"][key]
     old = CNNClassifier.from_state(config, arrays)
     assert old.background_orders == 0.0 and old.preprocessing_.background_orders == 0.0
-    assert classifier.background_orders == 1.0
+    assert old.log_step == 0.0 and old.preprocessing_.n_inputs == 400  # the linear grid, 0.05-20 orders
+    assert classifier.background_orders == 1.0 and classifier.log_step == 0.005

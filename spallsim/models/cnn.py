@@ -49,6 +49,9 @@ REPRESENTATIONS = ("envelope", "raw")
 ROW_COLUMNS = {"envelope": ("signal", "fs_hz", "rpm"), "raw": ("signal", "fs_hz")}
 _RATIO_DENOMINATOR = 1000  # rate ratios as integer fractions for resample_poly (48000 / 25600 = 15 / 8)
 _LOG_FLOOR = 1e-3  # SES bins 30 dB under the row's median carry no line: clipping keeps log10 finite
+#: Lower edge of the logarithmic order grid [shaft orders]: below the cage order of common ball bearings
+#: (f_c / f_r = (1 - d cos(alpha) / D) / 2, ~0.38-0.42), the lowest fault line.
+LOG_MIN_ORDER = 0.25
 _RAW_STEM_WIDTH = 64  # a wide first kernel on raw windows (WDCNN, Zhang et al. 2017): 1.3 ms at 48 kHz
 _POOL = {"envelope": 2, "raw": 4}
 _PREDICT_BATCH = 256
@@ -77,6 +80,10 @@ class Preprocessing:
         The envelope grid ``order_resolution, 2 order_resolution, ..., max_order`` [shaft orders].
     background_orders : float
         Width of the running median that each envelope bin is divided by [shaft orders]; 0: the row's median.
+    log_step : float
+        Width of the cells of a logarithmic order grid, ln(upper / lower edge) [-], from :data:`LOG_MIN_ORDER` to
+        ``max_order``: each cell takes the largest value of the linear grid within it. 0: the linear grid itself
+        (models saved before this option).
     offset, scale : float
         Fitted normalisation: inputs are (feature - offset) / scale.
     """
@@ -87,13 +94,29 @@ class Preprocessing:
     max_order: float = 20.0
     order_resolution: float = 0.05
     background_orders: float = 0.0  # models saved before it existed divided by the row's median
+    log_step: float = 0.0  # and these took the linear grid
     offset: float = 0.0
     scale: float = 1.0
 
     @property
-    def orders(self) -> np.ndarray:
-        """The envelope representation's order grid [shaft orders] (order 0, the removed mean, left out)."""
+    def linear_orders(self) -> np.ndarray:
+        """The linear order grid [shaft orders] the envelope is first sampled on (order 0, the removed mean, left
+        out)."""
         return np.arange(0.0, self.max_order + self.order_resolution / 2, self.order_resolution)[1:]
+
+    @property
+    def log_edges(self) -> np.ndarray:
+        """Edges of the logarithmic grid's cells [shaft orders] (``log_step`` > 0)."""
+        return np.exp(np.arange(np.log(LOG_MIN_ORDER), np.log(self.max_order) + self.log_step, self.log_step))
+
+    @property
+    def orders(self) -> np.ndarray:
+        """The envelope representation's order grid [shaft orders]: the linear grid, or the centres of the
+        logarithmic grid's cells."""
+        if self.log_step == 0:
+            return self.linear_orders
+        edges = self.log_edges
+        return np.sqrt(edges[:-1] * edges[1:])
 
     @property
     def n_inputs(self) -> int:
@@ -140,7 +163,21 @@ class Preprocessing:
             background = median_filter(s, size=max(cells, 3), mode="nearest")
         else:
             background = np.full_like(s, np.median(s))
-        return np.log10(np.maximum(np.divide(s, background, out=s.copy(), where=background > 0), _LOG_FLOOR))
+        lines = np.log10(np.maximum(np.divide(s, background, out=s.copy(), where=background > 0), _LOG_FLOOR))
+        return lines if self.log_step == 0 else self._log_cells(lines)
+
+    def _log_cells(self, lines: np.ndarray) -> np.ndarray:
+        # The cage slips 0.5-3 % against the kinematics and every harmonic of a fault line moves by the same
+        # factor: on a log grid that is one shift for the whole comb, which convolutions see as the same pattern
+        # (as they see the combs of the fault families, k f_fault, apart from where they start).
+        linear, edges = self.linear_orders, self.log_edges
+        cell = np.searchsorted(edges, linear, side="right") - 1
+        inside = (cell >= 0) & (cell < edges.size - 1)
+        out = np.full(edges.size - 1, -np.inf)
+        np.maximum.at(out, cell[inside], lines[inside])
+        empty = ~np.isfinite(out)  # cells narrower than the linear grid's spacing, at low orders
+        out[empty] = np.interp(self.orders[empty], linear, lines)
+        return out
 
     def _window(self, i: int, signal: npt.ArrayLike, fs_row: float) -> np.ndarray:
         x = np.asarray(signal, dtype=np.float32)  # the corpus' precision; float64 would double the cost of raw epochs
@@ -445,7 +482,7 @@ class _CNNBase(BaseEstimator):
 
     def _preprocessing(self, fs_hz: float, n_samples: int) -> Preprocessing:
         return Preprocessing(self.representation, fs_hz, n_samples, float(self.max_order),
-                             float(self.order_resolution), float(self.background_orders))
+                             float(self.order_resolution), float(self.background_orders), float(self.log_step))
 
     def _check_params(self) -> None:
         check_choice("representation", self.representation, REPRESENTATIONS)
@@ -456,6 +493,10 @@ class _CNNBase(BaseEstimator):
             check_positive(name, getattr(self, name))
         check_range("background_orders", self.background_orders, 0.0, float(self.max_order), low_open=False,
                     high_open=False)
+        check_range("log_step", self.log_step, 0.0, 0.1, low_open=False, high_open=False)
+        if self.representation == "envelope" and self.log_step > 0 and self.max_order <= 2 * LOG_MIN_ORDER:
+            raise ValueError(f"max_order={self.max_order!r} is out of range for log_step={self.log_step!r}; valid "
+                             f"range is > {2 * LOG_MIN_ORDER:g} (the logarithmic grid starts at {LOG_MIN_ORDER:g})")
         check_range("weight_decay", self.weight_decay, 0.0, low_open=False)
         check_range("patience", self.patience, 0.0, low_open=False)
         if not self.channels:
@@ -493,7 +534,8 @@ class _CNNBase(BaseEstimator):
         """The fitted estimator that :meth:`to_state` described."""
         if config.get("class") != cls.__name__:
             raise ValueError(f"config class={config.get('class')!r} is not {cls.__name__!r}")
-        params = {"background_orders": 0.0, **config["params"]}  # saved before the option: the window's median
+        # saved before these options: the window's median, the linear grid
+        params = {"background_orders": 0.0, "log_step": 0.0, **config["params"]}
         est = cls(**{**params, "channels": tuple(params["channels"])})
         est.preprocessing_ = Preprocessing(**config["preprocessing"])
         est.input_spec_ = dict(config["input_spec"])
@@ -538,6 +580,11 @@ _COMMON_PARAMS_DOC = """representation : str
         Each envelope bin is divided by the running median over this many orders around it [shaft orders]: what
         the network sees are lines over their local background, not the spectrum's slope, which the rig's
         resonances and noise colour set (0: the window's median; models saved before this option divide by it).
+    log_step : float
+        Cell width of a logarithmic order grid, ln(upper / lower edge) [-], from 0.25 orders to ``max_order``,
+        each cell the largest value of the linear grid in it; 0: the linear grid. On it a slip or a wrong speed
+        shifts a fault's whole comb of harmonics by one amount, so the convolutions meet the same pattern at
+        every slip (0.005: 0.5 % cells, a sixth of the cage slip's range).
     channels : tuple of int
         Output channels of each convolution block (each halves the envelope grid / quarters a raw window).
     kernel_size : int
@@ -596,9 +643,9 @@ class CNNClassifier(ClassifierMixin, _CNNBase):
     _default_label = "fault"
 
     def __init__(self, representation: str = "envelope", fs_hz: float | None = None, max_order: float = 20.0,
-                 order_resolution: float = 0.05, background_orders: float = 1.0,
+                 order_resolution: float = 0.05, background_orders: float = 1.0, log_step: float = 0.005,
                  channels: Sequence[int] = (16, 32, 32), kernel_size: int = 7, raw_stride: int = 16,
-                 dropout: float = 0.2, learning_rate: float = 1e-3, weight_decay: float = 1e-4, batch_size: int = 32,
+                 dropout: float = 0.5, learning_rate: float = 1e-3, weight_decay: float = 1e-2, batch_size: int = 32,
                  max_epochs: int = 100, patience: int = 10, validation_fraction: float = 0.2, random_state: int = 0,
                  progress: bool = False, augment: bool | dict = False) -> None:
         self.representation = representation
@@ -606,6 +653,7 @@ class CNNClassifier(ClassifierMixin, _CNNBase):
         self.max_order = max_order
         self.order_resolution = order_resolution
         self.background_orders = background_orders
+        self.log_step = log_step
         self.channels = channels
         self.kernel_size = kernel_size
         self.raw_stride = raw_stride
@@ -704,7 +752,7 @@ class CNNRegressor(RegressorMixin, _CNNBase):
     _default_label = "defect_length_mm"
 
     def __init__(self, representation: str = "raw", fs_hz: float | None = None, max_order: float = 20.0,
-                 order_resolution: float = 0.05, background_orders: float = 1.0,
+                 order_resolution: float = 0.05, background_orders: float = 1.0, log_step: float = 0.005,
                  channels: Sequence[int] = (16, 32, 32), kernel_size: int = 7, raw_stride: int = 16,
                  dropout: float = 0.2, learning_rate: float = 1e-3, weight_decay: float = 1e-4, batch_size: int = 32,
                  max_epochs: int = 40, patience: int = 15, validation_fraction: float = 0.2, random_state: int = 0,
@@ -714,6 +762,7 @@ class CNNRegressor(RegressorMixin, _CNNBase):
         self.max_order = max_order
         self.order_resolution = order_resolution
         self.background_orders = background_orders
+        self.log_step = log_step
         self.channels = channels
         self.kernel_size = kernel_size
         self.raw_stride = raw_stride
