@@ -12,15 +12,16 @@ before the timing. Fitted: t = t0 + s T over the durations (t0 the per-window co
 as T0 = t0 / s signal-seconds), and the cost per signal-second a + b n_balls over the ball counts.
 
 Corpus: ``spallsim generate`` (the CLI, ``--workers 1``) of a spec with the reference's distribution (the spec's
-defaults for the rest: cage slip, ball offsets, sensor chain), ``--set n_samples=16`` and ``=64`` in shards of 16,
-and 64 in one shard of 64, all in one split so that every lane group is full; each in a fresh process: peak
-resident set (VmHWM) after the imports, after the kernels are loaded and after generating, end-to-end CPU time
-per window (sensor chain, Arrow tables, Parquet included) and the engine alone on the same plan's cases in the
-same process. The sampling plan's time per row (the part a scheduler does serially) is timed here. The last line is
+defaults for the rest: cage slip, ball offsets, sensor chain), ``--set n_samples=16``, ``=64`` and ``=256`` in
+shards of 16 and 64 in one shard of 64, all in one split so that every lane group is full; each in a fresh
+process: peak resident set (VmHWM) after the imports, after the kernels are loaded and after generating,
+end-to-end CPU time per window (sensor chain, Arrow tables, Parquet included) and, but for 256, the engine alone
+on the same plan's cases in the same process. The sampling plan's time and memory per row (made serially by
+whoever schedules) are measured here. The last line is
 ``cpu_s_per_window=<t> fixed_s=<T0> s_per_ball_signal_s=<b> alone_over_grouped=<g> fs96k_over_48k=<f>
-healthy_over_outer=<h> e2e_over_engine=<e> rss_64_over_16=<m> shard64_extra_mib=<d>``: g is a window simulated by
-itself (the rest of its group of eight lanes padding) over a window of the full group, d the peak of one
-64-window shard over four 16-window ones.
+healthy_over_outer=<h> e2e_over_engine=<e> rss_64_over_16=<m> rss_256_over_64=<m4> shard64_extra_mib=<d>``:
+g is a window simulated by itself (the rest of its group of eight lanes padding) over a window of the full
+group, d the peak of one 64-window shard over that of 16-window ones.
 """
 
 from __future__ import annotations
@@ -116,9 +117,9 @@ def engine_cpu(points: list[tuple], reps: int) -> dict:
     return {p: (float(np.median(r)), r) for p, r in runs.items()}
 
 
-def child(n: int, window: float, shard: int) -> None:
-    """One fresh process: ``spallsim generate`` of ``n`` windows in shards of ``shard`` with one worker; prints a
-    JSON line."""
+def child(n: int, window: float, shard: int, engine_alone: bool) -> None:
+    """One fresh process: ``spallsim generate`` of ``n`` windows in shards of ``shard`` with one worker, then (if
+    ``engine_alone``) the engine alone on the same cases; prints a JSON line."""
     from spallsim.cli import main as cli
     from spallsim.gen import corpus
     from spallsim.gen.simulation import simulate_batch
@@ -149,35 +150,39 @@ def child(n: int, window: float, shard: int) -> None:
         stored = sum(s["bytes"] for s in manifest["shards"])
         spec = load_spec(spec_path.read_text(), overrides=[f"n_samples={n}", f"shard_size={shard}"])
         plan = spec.plan()
+        engine = None
         with corpus._one_engine_thread():
             c0 = cpu()
-            for _, rows in corpus.shard_tasks(plan, spec.shard_size):
+            for _, rows in corpus.shard_tasks(plan, spec.shard_size) if engine_alone else ():
                 records = [r for _, r in rows.iterrows()]
                 simulate_batch([corpus._case(r, corpus._generation_rng(r), spec.bearings) for r in records],
                                spec.window.duration_s, spec.window.fs_hz)
-            engine = cpu() - c0
+                engine = cpu() - c0
     print(json.dumps({"n": n, "shard": shard, "rc": rc, "rss_import_mib": rss_import, "rss_loaded_mib": rss0,
                       "rss_peak_mib": rss1, "e2e_cpu_s": e2e_cpu, "e2e_wall_s": e2e_wall, "engine_cpu_s": engine,
                       "bytes": stored}))
 
 
-def corpus_run(n: int, window: float, shard: int) -> dict:
+def corpus_run(n: int, window: float, shard: int, engine_alone: bool) -> dict:
     env = {**os.environ, "NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
            "MKL_NUM_THREADS": "1"}
-    out = subprocess.run([sys.executable, __file__, "--child", str(n), str(window), str(shard)], env=env, check=True,
+    out = subprocess.run([sys.executable, __file__, "--child", str(n), str(window), str(shard),
+                          str(int(engine_alone))], env=env, check=True,
                          capture_output=True, text=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def plan_s_per_row(n: int) -> float:
-    """Seconds per row of the sampling plan (and its shard split): done once, serially, by whoever schedules."""
+def plan_per_row(n: int) -> tuple[float, float]:
+    """CPU seconds and bytes per row of the sampling plan (and its shard split): made once, serially, by whoever
+    schedules, and held by it."""
     from spallsim.gen import corpus
     from spallsim.gen.spec import load_spec
 
     spec = load_spec(SPEC.format(window=1.0), overrides=[f"n_samples={n}"])
     t = time.process_time()
-    corpus.shard_tasks(spec.plan(), 256)
-    return (time.process_time() - t) / n
+    plan = spec.plan()
+    corpus.shard_tasks(plan, 256)
+    return (time.process_time() - t) / n, float(plan.memory_usage(deep=True).sum()) / n
 
 
 def fit_line(x, y) -> tuple[float, float, float]:
@@ -190,10 +195,10 @@ def fit_line(x, y) -> tuple[float, float, float]:
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="windows a quarter as long, one round: about a minute")
-    ap.add_argument("--child", nargs=3, metavar=("N", "WINDOW_S", "SHARD"), help=argparse.SUPPRESS)
+    ap.add_argument("--child", nargs=4, metavar=("N", "WINDOW_S", "SHARD", "ENGINE"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
-        child(int(args.child[0]), float(args.child[1]), int(args.child[2]))
+        child(int(args.child[0]), float(args.child[1]), int(args.child[2]), args.child[3] == "1")
         return
     scale, reps, plan_rows = (0.25, 1, 4000) if args.quick else (1.0, 3, 20000)
     ref = {**REF, "duration_s": REF["duration_s"] * scale}
@@ -227,28 +232,30 @@ def main():
     f_kind = ", ".join(f"{k} {kind[k] / kind['outer_race']:.2f}" for k in SWEEPS["kind"])
     f_fs = ", ".join(f"{f / 1e3:g}k {t / fs[48000.0]:.2f}" for f, t in sorted(fs.items()))
     print(f"model: t_window ~ f_kind (a + b n_balls) (T + T0), f_kind: {f_kind}; over 48 kHz: {f_fs}")
-    print(f"sampling plan (serial): {plan_s_per_row(plan_rows) * 1e6:.0f} us per row")
+    plan_s, plan_b = plan_per_row(plan_rows)
+    print(f"sampling plan (serial, in the scheduling process): {plan_s * 1e6:.0f} us, {plan_b / 1e3:.1f} kB a row")
     window = ref["duration_s"]
     from spallsim.gen.simulation import memory_bytes
 
     est = {n: memory_bytes(n, window, 48000.0) / 2**20 for n in (16, 64)}
     print(f"simulate_batch's own estimate (memory_bytes) for a shard of 16 / 64 windows: {est[16]:.0f} / "
           f"{est[64]:.0f} MiB")
-    runs = [corpus_run(n, window, shard) for n, shard in ((16, 16), (64, 16), (64, 64))]
+    runs = [corpus_run(n, window, shard, n <= 64) for n, shard in ((16, 16), (64, 16), (256, 16), (64, 64))]
     for c in runs:
         n = c["n"]
+        eng = "" if c["engine_cpu_s"] is None else f", engine alone {c['engine_cpu_s'] / n:.3f} CPU s"
         print(f"corpus {n} x {window:g} s, shards of {c['shard']}, 1 worker: peak RSS {c['rss_peak_mib']:.0f} MiB "
               f"(imports {c['rss_import_mib']:.0f}, kernels loaded {c['rss_loaded_mib']:.0f}); per window: end to "
-              f"end {c['e2e_cpu_s'] / n:.3f} CPU s ({c['e2e_wall_s'] / n:.3f} wall s), engine alone "
-              f"{c['engine_cpu_s'] / n:.3f} CPU s, stored {c['bytes'] / n / 1e3:.0f} kB")
-    e2e = float(np.median([c["engine_cpu_s"] / c["e2e_cpu_s"] for c in runs]))
-    mem = runs[1]["rss_peak_mib"] / runs[0]["rss_peak_mib"]
-    shard64 = runs[2]["rss_peak_mib"] - runs[1]["rss_peak_mib"]
+              f"end {c['e2e_cpu_s'] / n:.3f} CPU s ({c['e2e_wall_s'] / n:.3f} wall s){eng}, stored "
+              f"{c['bytes'] / n / 1e3:.0f} kB")
+    e2e = float(np.median([c["engine_cpu_s"] / c["e2e_cpu_s"] for c in runs if c["engine_cpu_s"] is not None]))
+    rss = [c["rss_peak_mib"] for c in runs]
+    mem, mem4, shard64 = rss[1] / rss[0], rss[2] / rss[1], rss[3] - rss[1]
     healthy = kind["healthy"] / kind["outer_race"]
     print(f"cpu_s_per_window={t_ref:.3f} fixed_s={fixed:.3f} s_per_ball_signal_s={b:.4f} "
           f"alone_over_grouped={alone:.1f} fs96k_over_48k={fs[96000.0] / fs[48000.0]:.2f} "
           f"healthy_over_outer={healthy:.2f} e2e_over_engine={e2e:.2f} rss_64_over_16={mem:.2f} "
-          f"shard64_extra_mib={shard64:.0f}")
+          f"rss_256_over_64={mem4:.2f} shard64_extra_mib={shard64:.0f}")
 
 
 if __name__ == "__main__":
