@@ -271,6 +271,10 @@ def test_rows_the_model_cannot_take_are_refused_by_field(classifier, frames):
     assert classifier.predict(slow).shape == (1,)
     with pytest.raises(ValueError, match="representation='spectrum'"):
         CNNClassifier(representation="spectrum").fit(held_out, held_out.fault)
+    with pytest.raises(ValueError, match=r"^log_step=0\.2 is out of range; valid range is \[0, 0\.1\]"):
+        CNNClassifier(log_step=0.2).fit(held_out, held_out.fault)
+    with pytest.raises(ValueError, match=r"^max_order=0\.4 is out of range for log_step=0\.005; valid range is > 0\.5"):
+        CNNClassifier(max_order=0.4, background_orders=0.2).fit(held_out, held_out.fault)
 
 
 def test_clone_and_params():

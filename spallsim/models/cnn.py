@@ -169,7 +169,9 @@ class Preprocessing:
     def _log_cells(self, lines: np.ndarray) -> np.ndarray:
         # The cage slips 0.5-3 % against the kinematics and every harmonic of a fault line moves by the same
         # factor: on a log grid that is one shift for the whole comb, which convolutions see as the same pattern
-        # (as they see the combs of the fault families, k f_fault, apart from where they start).
+        # (as they see the combs of the fault families, k f_fault, apart from where they start). It also gives the
+        # orders below 10, where the cage, shaft and fault fundamentals and their sidebands lie, most of the cells:
+        # on CWRU that mattered as much (README, "Sim-to-real").
         linear, edges = self.linear_orders, self.log_edges
         cell = np.searchsorted(edges, linear, side="right") - 1
         inside = (cell >= 0) & (cell < edges.size - 1)
