@@ -194,7 +194,10 @@ def test_early_stopping_keeps_the_best_epoch():
     rng = np.random.default_rng(3)
     X = rows([rng.normal(size=3000) for _ in range(40)], 12000.0, 1200.0)
     y = rng.choice(["a", "b"], size=40)
-    kw = dict(learning_rate=1e-2, patience=5, max_epochs=60, random_state=1)  # its best epoch is 5, not the first
+    # its best epoch is 5, not the first: the linear grid and weaker regularisation than the defaults (with
+    # which this noise is best at epoch 0 on some CPUs)
+    kw = dict(learning_rate=1e-2, patience=5, max_epochs=60, random_state=1, dropout=0.2, weight_decay=1e-4,
+              log_step=0.0)
     stopped = CNNClassifier(**kw).fit(X, y)
     n = len(stopped.history_["val_loss"])
     assert stopped.best_epoch_ == int(np.argmin(stopped.history_["val_loss"]))

@@ -479,8 +479,9 @@ def small_task(name: str | Task) -> Task:
 #: recomputed scores are compared within :data:`METRIC_ATOL` / :data:`METRIC_RTOL`, not their predictions.
 CPU_DEPENDENT = ("cnn",)
 #: A headline metric in [0, 1] (F1, AUROC) of a CPU-dependent baseline may move by this much: 2 of the small
-#: test part's 16 windows.
-METRIC_ATOL = 0.125
+#: test part's 16 windows, which is 0.125 in accuracy but more in a macro-F1 (two windows the CNN names
+#: differently on an SSE2 CPU move `detect`'s from 0.937 to 0.806).
+METRIC_ATOL = 0.15
 #: An error metric (MAE) of a CPU-dependent baseline may move by this fraction of the stored value.
 METRIC_RTOL = 0.25
 #: Windows whose stored and recomputed predictions may differ for the other (deterministic) baselines, when the
