@@ -52,16 +52,17 @@ test = 0.1
 """
 
 
-def engine_only_seconds(spec) -> float:
-    """Wall time of the engine alone on the corpus' cases, one thread, shard by shard."""
+def engine_only_seconds(spec, clock=time.perf_counter) -> float:
+    """Seconds of ``clock`` (default wall time) of the engine alone on the corpus' cases, one thread, shard by
+    shard."""
     plan = spec.plan()
     with corpus._one_engine_thread():
-        t = time.perf_counter()
+        t = clock()
         for _, rows in corpus.shard_tasks(plan, spec.shard_size):
             records = [r for _, r in rows.iterrows()]
             cases = [corpus._case(r, corpus._generation_rng(r), spec.bearings) for r in records]
             simulate_batch(cases, spec.window.duration_s, spec.window.fs_hz)
-        return time.perf_counter() - t
+        return clock() - t
 
 
 def generate_seconds(spec, workers: int) -> float:

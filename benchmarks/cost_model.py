@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -120,14 +119,10 @@ def engine_cpu(points: list[tuple], reps: int) -> dict:
 def child(n: int, window: float, shard: int, engine_alone: bool) -> None:
     """One fresh process: ``spallsim generate`` of ``n`` windows in shards of ``shard`` with one worker, then (if
     ``engine_alone``) the engine alone on the same cases; prints a JSON line."""
-    from spallsim.cli import main as cli
-    from spallsim.gen import corpus
-    from spallsim.gen.simulation import simulate_batch
-    from spallsim.gen.spec import load_spec
+    from corpus import engine_only_seconds  # benchmarks/corpus.py, beside this script
 
-    def cpu():
-        r = resource.getrusage(resource.RUSAGE_SELF)
-        return r.ru_utime + r.ru_stime
+    from spallsim.cli import main as cli
+    from spallsim.gen.spec import load_spec
 
     def peak_mib():
         # VmHWM, not ru_maxrss: Linux carries ru_maxrss over exec, so a child would start at its parent's peak
@@ -142,22 +137,14 @@ def child(n: int, window: float, shard: int, engine_alone: bool) -> None:
         cli(["generate", *args, "--out", f"{tmp}/warm", "--set", "n_samples=2", "--set", "window.duration_s=0.05"])
         rss0 = peak_mib()
         out = f"{tmp}/c"
-        c0, w0 = cpu(), time.perf_counter()
+        c0, w0 = time.process_time(), time.perf_counter()
         rc = cli(["generate", *args, "--out", out, "--set", f"n_samples={n}", "--set", f"shard_size={shard}"])
-        e2e_cpu, e2e_wall = cpu() - c0, time.perf_counter() - w0
+        e2e_cpu, e2e_wall = time.process_time() - c0, time.perf_counter() - w0
         rss1 = peak_mib()
         manifest = json.loads((Path(out) / "manifest.json").read_text())
         stored = sum(s["bytes"] for s in manifest["shards"])
         spec = load_spec(spec_path.read_text(), overrides=[f"n_samples={n}", f"shard_size={shard}"])
-        plan = spec.plan()
-        engine = None
-        with corpus._one_engine_thread():
-            c0 = cpu()
-            for _, rows in corpus.shard_tasks(plan, spec.shard_size) if engine_alone else ():
-                records = [r for _, r in rows.iterrows()]
-                simulate_batch([corpus._case(r, corpus._generation_rng(r), spec.bearings) for r in records],
-                               spec.window.duration_s, spec.window.fs_hz)
-                engine = cpu() - c0
+        engine = engine_only_seconds(spec, clock=time.process_time) if engine_alone else None
     print(json.dumps({"n": n, "shard": shard, "rc": rc, "rss_import_mib": rss_import, "rss_loaded_mib": rss0,
                       "rss_peak_mib": rss1, "e2e_cpu_s": e2e_cpu, "e2e_wall_s": e2e_wall, "engine_cpu_s": engine,
                       "bytes": stored}))
